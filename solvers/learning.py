@@ -271,8 +271,18 @@ class _TransitionSampler:
     def __init__(self, mdp):
         P = mdp.P
         cum = np.cumsum(P.data)
-        self.row_start = np.concatenate([[0.0], cum])[P.indptr[:-1]].tolist()
+        before = np.concatenate([[0.0], cum])[P.indptr[:-1]]
+        self._arrays = (cum, before, P.indptr, P.indices)
+        self.row_start = before.tolist()
         self.cum, self.indptr, self.indices = cum.tolist(), P.indptr.tolist(), P.indices.tolist()
+
+    def successors(self, rows, uniforms):
+        """One successor per entry of ``rows`` (state-action rows ``s * A + a``), each selected
+        by its uniform as :meth:`draw` selects one: a single ``searchsorted`` for all of them."""
+        cum, before, indptr, indices = self._arrays
+        target = before[rows] + uniforms * (cum[indptr[rows + 1] - 1] - before[rows])
+        k = np.clip(np.searchsorted(cum, target, side="right"), indptr[rows], indptr[rows + 1] - 1)
+        return indices[k]
 
     def draw(self, row, u):
         """``(k, s')``: the stored transition ``k`` of ``row`` selected by the uniform ``u``."""

@@ -179,10 +179,7 @@ def sample_trajectories(mdp, policy, n, rng, *, runs, start=None):
         if first >= S:
             raise InvalidArgumentError(f"start must be a state in [0, {S}), got {start!r}")
         s = np.full(runs, first, dtype=np.int64)
-    P = mdp.P
-    cum = np.cumsum(P.data)
-    before = np.concatenate([[0.0], cum])[P.indptr[:-1]]
-    last = P.indptr[1:] - 1
+    sampler = _TransitionSampler(mdp)
     actions_of = None if pi.ndim == 1 else np.cumsum(pi, axis=1)
     states = np.empty((runs, n), dtype=np.int64)
     actions = np.empty((runs, n), dtype=np.int64)
@@ -193,11 +190,8 @@ def sample_trajectories(mdp, policy, n, rng, *, runs, start=None):
             a = pi[s]
         else:
             a = np.minimum((actions_of[s] <= u_action[:, None]).sum(axis=1), A - 1)
-        row = s * A + a
-        target = before[row] + u_next * (cum[last[row]] - before[row])
-        k = np.clip(np.searchsorted(cum, target, side="right"), P.indptr[row], last[row])
         states[:, t], actions[:, t] = s, a
-        s = nexts[:, t] = P.indices[k]
+        s = nexts[:, t] = sampler.successors(s * A + a, u_next)
     rewards = mdp.R[states, actions]
     return [
         Transitions(states[i], actions[i], rewards[i], nexts[i], contiguous=True)

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.learning import start_distribution
+from solvers.learning import _TransitionSampler, start_distribution
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
 from theory.validation import check_rng, integer, real_array
@@ -386,7 +386,7 @@ def sample_episodes(mdp, theta, rng, n_episodes, horizon, *, start=None):
     H = integer(horizon, "horizon")
     S, A = mdp.n_states, mdp.n_actions
     pi_cum = np.cumsum(softmax_policy(theta), axis=1)
-    P = mdp.P.tocsr()
+    sampler = _TransitionSampler(mdp)
     mu = start_distribution(mdp, start)
     states = np.empty((n, H + 1), dtype=np.int64)
     actions = np.empty((n, H), dtype=np.int64)
@@ -398,34 +398,8 @@ def sample_episodes(mdp, theta, rng, n_episodes, horizon, *, start=None):
         a = np.minimum(a, A - 1)
         actions[:, t] = a
         rewards[:, t] = mdp.R[s, a]
-        rows = s * A + a
-        states[:, t + 1] = _sample_rows(P, rows, rng.random(n))
+        states[:, t + 1] = sampler.successors(s * A + a, rng.random(n))
     return Episodes(states, actions, rewards, theta, float(mdp.gamma))
-
-
-def _sample_rows(P, rows, uniforms):
-    """One successor per row of the CSR matrix ``P``, by inverse transform on each row."""
-    starts, ends = P.indptr[rows], P.indptr[rows + 1]
-    counts = ends - starts
-    # the row's cumulative sums, compared with its uniform: the first index where it exceeds
-    offsets = np.repeat(starts, counts) + _ranges(counts)
-    cum = np.cumsum(P.data[offsets])
-    row_start = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    before = np.concatenate(([0.0], cum))[row_start]
-    within = cum - np.repeat(before, counts)
-    below = within < np.repeat(uniforms, counts)
-    chosen = np.add.reduceat(below, row_start) if below.size else np.zeros(len(rows), int)
-    chosen = np.minimum(chosen, counts - 1)
-    return P.indices[starts + chosen]
-
-
-def _ranges(counts):
-    """``concatenate([arange(c) for c in counts])`` without the loop."""
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64)
-    ends = np.cumsum(counts)
-    return np.arange(total) - np.repeat(ends - counts, counts)
 
 
 ESTIMATORS = ("reinforce", "gpomdp")
