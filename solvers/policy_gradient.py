@@ -71,6 +71,7 @@ __all__ = [
     "Episodes",
     "LQRDescent",
     "PolicyGradient",
+    "SoftmaxAscent",
     "compatible_critic",
     "finite_difference_gradient",
     "finite_horizon_gradient",
@@ -79,8 +80,10 @@ __all__ = [
     "lqr_descent",
     "natural_gradient",
     "optimal_baseline",
+    "policy_kl",
     "policy_gradient",
     "sample_episodes",
+    "softmax_ascent",
     "softmax_policy",
 ]
 
@@ -177,13 +180,126 @@ def lqr_descent(lqr, K0, *, direction="natural", kl=1e-3, tol=1e-6, max_iter=10_
     )
 
 
+@dataclass(frozen=True)
+class SoftmaxAscent:
+    """The path of :func:`softmax_ascent`.
+
+    Attributes
+    ----------
+    theta : ndarray (S, A)
+        The last logits.
+    objectives : ndarray
+        :math:`\\eta(\\theta_k)` at every iterate, the start included.
+    kls : ndarray
+        The average KL divergence of each step (the budget, to the root finder's accuracy).
+    reached : bool
+        :math:`\\eta \\ge` ``target`` within ``max_iter`` steps.
+    stalled : bool
+        The direction was zero, or even a step of length ``MAX_STEP`` changed the policy by
+        less than the budget: in floating point the ascent cannot move (a policy whose
+        probabilities have underflowed to 0 leaves states unreached, with zero gradient).
+    iterations : int
+        Steps taken (to the target, when reached).
+    """
+
+    theta: np.ndarray
+    objectives: np.ndarray
+    kls: np.ndarray
+    reached: bool
+    stalled: bool
+    iterations: int
+
+
+# the largest step multiplier tried before a direction counts as stalled
+MAX_STEP = 2.0**200
+
+
+def policy_kl(theta, new_theta, weights):
+    r"""The average KL divergence :math:`\sum_s w_s\,\mathrm{KL}(\pi_\theta(\cdot\mid s)\,\Vert\,
+    \pi_{\theta'}(\cdot\mid s))` of two softmax policies, from the logits (exact where a
+    probability has underflowed: an action of probability 0 contributes 0)."""
+    log_p = _log_softmax(theta)
+    log_q = _log_softmax(new_theta)
+    p = np.exp(log_p)
+    terms = np.where(p > 0, p * (log_p - log_q), 0.0)
+    return float(np.asarray(weights) @ terms.sum(axis=1))
+
+
+def _log_softmax(theta):
+    shifted = theta - theta.max(axis=1, keepdims=True)
+    return shifted - np.log(np.exp(shifted).sum(axis=1, keepdims=True))
+
+
+def softmax_ascent(
+    mdp, theta0, *, direction="natural", kl=1e-2, target=None, max_iter=10_000, start=None
+):
+    r"""Exact policy-gradient ascent of a tabular softmax policy with a KL budget per step.
+
+    Each step :math:`\theta \leftarrow \theta + tD`, :math:`D` the natural gradient
+    (:func:`natural_gradient`) or the vanilla gradient :math:`\nabla\eta`, with :math:`t > 0`
+    the root of :math:`\sum_s \bar d^\pi(s)\,\mathrm{KL}(\pi_\theta\Vert\pi_{\theta+tD}) =`
+    ``kl`` (:math:`\bar d^\pi` the normalized occupancy; the exact KL, not its quadratic
+    model: in saturated states the quadratic model vanishes while the exact divergence does
+    not, and a step scaled by the model would overflow). The KL of a step is convex and
+    increasing in :math:`t` (an exponential family in its natural parameter), so the root is
+    unique; Brent's method finds it to a relative ``1e-12``. Stops when :math:`\eta \ge`
+    ``target`` (``None``: never before ``max_iter``), or when the ascent has stalled
+    (:class:`SoftmaxAscent`).
+    """
+    from scipy.optimize import brentq
+
+    if direction not in DIRECTIONS:
+        raise InvalidArgumentError(f"direction must be one of {DIRECTIONS}, got {direction!r}")
+    if not (np.isfinite(kl) and kl > 0):
+        raise InvalidArgumentError(f"kl must be a positive number, got {kl!r}")
+    if target is not None and not np.isfinite(target):
+        raise InvalidArgumentError(f"target must be a finite number or None, got {target!r}")
+    integer(max_iter, "max_iter")
+    mdp = _softmax_mdp(mdp)
+    theta = _theta(mdp, theta0).copy()
+    exact = policy_gradient(mdp, theta, start=start)
+    objectives, kls, stalled = [exact.objective], [], False
+    gamma = float(mdp.gamma)
+    for _ in range(max_iter):
+        if target is not None and exact.objective >= target:
+            break
+        D = natural_gradient(exact) if direction == "natural" else exact.gradient
+        weights = (1 - gamma) * exact.occupancy
+
+        def excess(t, theta=theta, D=D, weights=weights):
+            return policy_kl(theta, theta + t * D, weights) - kl
+
+        high = 1.0
+        while excess(high) < 0 and high < MAX_STEP:
+            high *= 2
+        if not np.any(D) or excess(high) < 0:
+            stalled = True
+            break
+        t = brentq(excess, 0.0, high, xtol=1e-300, rtol=1e-12)
+        kls.append(excess(t) + kl)
+        theta = theta + t * D
+        exact = policy_gradient(mdp, theta, start=start)
+        objectives.append(exact.objective)
+    reached = target is not None and exact.objective >= target
+    return SoftmaxAscent(
+        theta=theta,
+        objectives=np.array(objectives),
+        kls=np.array(kls),
+        reached=bool(reached),
+        stalled=stalled,
+        iterations=len(objectives) - 1,
+    )
+
+
 def _theta(mdp, theta):
     theta = real_array(theta, "theta")
     S, A = mdp.n_states, mdp.n_actions
-    if theta.size != S * A or not np.isfinite(theta).all():
+    if theta.size != S * A:
         raise InvalidArgumentError(
-            f"theta must hold {S * A} finite logits (shape ({S}, {A})), got shape {theta.shape}"
+            f"theta must hold {S * A} logits (shape ({S}, {A})), got shape {theta.shape}"
         )
+    if not np.isfinite(theta).all():
+        raise InvalidArgumentError(f"theta must be finite, got {theta.ravel()[:8]!r}")
     return theta.reshape(S, A)
 
 

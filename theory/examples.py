@@ -17,6 +17,17 @@ Closed-form models
     V^*(1) = \frac{r_{goal}}{1-\gamma}, \qquad
     V^*(0) = \max\Bigl(\frac{r_{stay}}{1-\gamma}, \frac{\gamma\, r_{goal}}{1-\gamma}\Bigr).
 
+:func:`plateau_pair`: two states, each with *stay* (action 0) and *switch* (action 1, to the
+other state, reward 0); staying pays 1 in state 0 and ``r_far`` in state 1. From state 0
+
+.. math::
+
+    V^*(0) = \max\Bigl(\frac{1}{1-\gamma}, \frac{\gamma\, r_{far}}{1-\gamma}\Bigr),
+
+the second when :math:`\gamma r_{far} > 1`. A policy that almost always stays in state 0 and
+almost always leaves state 1 sits on a plateau: switching from 0 only pays once state 1 is
+kept, and state 1 is almost never reached.
+
 :func:`forest_management`: pymdptoolbox's ``example.forest`` model (S = 3 by default; action 0
 *wait*, action 1 *cut*; fire with probability ``p`` sends the forest back to the youngest state),
 kept for the regression tests of ``tests/regression``.
@@ -90,6 +101,7 @@ __all__ = [
     "grid_world",
     "ng_russell_grid",
     "nhr_grid",
+    "plateau_pair",
     "polynomial_features",
     "random_features",
     "random_mdp",
@@ -157,6 +169,19 @@ def two_state_choice(gamma, r_stay=1.0, r_goal=2.0):
     mdp = FiniteMDP.from_dense(P, R, gamma)
     v1 = r_goal / (1 - gamma)
     v0 = max(r_stay / (1 - gamma), gamma * v1)
+    return mdp, np.array([v0, v1])
+
+
+def plateau_pair(gamma, r_far=3.0):
+    """The two-state plateau model (module docstring); returns ``(mdp, V_star)``."""
+    gamma = float(gamma)
+    P = np.zeros((2, 2, 2))  # (A, S, S)
+    P[0, 0, 0] = P[0, 1, 1] = 1.0  # stay
+    P[1, 0, 1] = P[1, 1, 0] = 1.0  # switch
+    R = np.array([[1.0, 0.0], [float(r_far), 0.0]])
+    mdp = FiniteMDP.from_dense(P, R, gamma)
+    v1 = max(r_far, gamma) / (1 - gamma)
+    v0 = max(1.0, gamma * r_far) / (1 - gamma)
     return mdp, np.array([v0, v1])
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_mdp_with_every_action
-from checks.references import margin_parts, promise_margin, within
+from checks.references import margin_parts, optimal_solution, promise_margin, within
 from solvers.policy_gradient import (
     compatible_critic,
     fisher_matrix,
@@ -627,10 +627,404 @@ def lqr_margin(instance):
             "iteration_ratio": vanilla.iterations / max(natural.iterations, 1),
             "natural_halvings": natural.halvings,
             "parts": parts,
+            "curves": {
+                name: _curve(np.maximum((run.costs - optimum.cost) / optimum.cost, 1e-17))
+                for name, run in (("natural", natural), ("vanilla", vanilla))
+            },
         },
         tolerance=LQR_TOL * optimum.cost,
         tolerance_note="round-off of Lyapunov solves; the stopping tolerance; a few ulps",
     )
+
+
+PLATEAU_STARTS = 100
+PLATEAU_LEVEL = 1e-3
+PLATEAU_FACTOR = 10
+PLATEAU_FRACTION = 0.9
+# vanilla is run to this many times natural's iterations: a ratio above it is censored there
+PLATEAU_CAP = 100
+PLATEAU_NATURAL_MAX_ITER = 10_000
+CURVE_POINTS = 200
+
+
+def sample_plateau(rng, alpha=PLATEAU_LEVEL / 20):
+    r"""``PLATEAU_STARTS`` independent plateau starts on :func:`theory.examples.plateau_pair`:
+    :math:`\gamma \sim U[0.8, 0.95]`, :math:`r_{far} \sim U[2, 4]`, the start's probability of
+    switching from state 0 log-uniform on :math:`[10^{-4}, 10^{-2}]`, of staying in state 1
+    log-uniform on :math:`[10^{-3}, 10^{-1}]` (logits 0 on the other action), a KL budget
+    log-uniform on :math:`[10^{-3}, 10^{-2}]`; and the trial's level."""
+    starts = []
+    for _ in range(PLATEAU_STARTS):
+        switch, keep = 10 ** rng.uniform(-4, -2), 10 ** rng.uniform(-3, -1)
+        starts.append(
+            {
+                "gamma": float(rng.uniform(0.8, 0.95)),
+                "r_far": float(rng.uniform(2.0, 4.0)),
+                "theta": np.array([[0.0, np.log(switch)], [np.log(keep), 0.0]]),
+                "kl": float(10 ** rng.uniform(-3, -2)),
+            }
+        )
+    return {"starts": starts, "alpha": alpha}
+
+
+def _curve(values):
+    """At most ``CURVE_POINTS`` points of a learning curve against the iteration, spaced evenly
+    in the logarithm of the iteration (the first and last kept), for a figure."""
+    n = len(values)
+    index = np.unique(np.geomspace(1, n, CURVE_POINTS).astype(int) - 1)
+    return {"iteration": index.tolist(), "value": np.asarray(values, dtype=float)[index].tolist()}
+
+
+def _curves_figure(records, directory, filename, xlabel, ylabel, *, log_y=False):
+    """The learning curves stored as ``quantities["curves"]`` by the first trial of the run:
+    natural (solid) and vanilla (dashed) against the iteration (log scale: iteration + 1)."""
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    records = [r for r in records if r.get("outcome")]
+    curves = records[0]["outcome"]["quantities"].get("curves") if records else None
+    if not curves:
+        return []
+    fig, ax = plt.subplots(figsize=(3.6, 2.8))
+    for name, style in (("natural", "-"), ("vanilla", "--")):
+        curve = curves[name]
+        label = name
+        if curves.get(f"{name}_stalled"):
+            label = f"{name} (stalled at step {curve['iteration'][-1]})"
+        ax.plot(np.asarray(curve["iteration"]) + 1, curve["value"], style, lw=1.2, label=label)
+    ax.set_xscale("log")
+    if log_y:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = os.path.join(directory, filename)
+    fig.savefig(path)
+    plt.close(fig)
+    return [path]
+
+
+def plateau_tables(records):
+    """The plateau figure's LaTeX (the PDF comes from ``report --figures``)."""
+    from checks.latex import figure_input
+
+    records = [r for r in records if r.get("outcome")]
+    curves = records[0]["outcome"]["quantities"].get("curves") if records else None
+    if not curves:
+        return []
+    caption = (
+        r"The two-state plateau: exact ascent of $\eta/\eta^*$ along the natural gradient "
+        r"(solid) and the vanilla gradient (dashed) at the same KL per step "
+        rf"($\kappa = {curves['kl']:.2g}$, $\gamma = {curves['gamma']:.3f}$, "
+        rf"$r_{{far}} = {curves['r_far']:.2f}$), the start of the median ratio in the run's "
+        r"first trial; "
+        r"vanilla is run to 100 times natural's steps, or until it stalls."
+    )
+    return [
+        ("policy-gradient-plateau-figure", figure_input("policy-gradient-plateau.pdf", caption))
+    ]
+
+
+def plateau_figures(records, directory):
+    return _curves_figure(
+        records, directory, "policy-gradient-plateau.pdf", "iteration + 1", r"$\eta/\eta^*$"
+    )
+
+
+def lqr_tables(records):
+    """The LQR figure's LaTeX (the PDF comes from ``report --figures``)."""
+    from checks.latex import figure_input
+
+    records = [r for r in records if r.get("outcome")]
+    if not records or not records[0]["outcome"]["quantities"].get("curves"):
+        return []
+    q = records[0]["outcome"]["quantities"]
+    caption = (
+        r"Descent on a discounted LQR: relative suboptimality $(J(K_k) - J^*)/J^*$ along the "
+        r"natural gradient (solid) and the vanilla gradient (dashed), KL $10^{-3}$ per step "
+        rf"($n = {q['n']}$, $m = {q['m']}$, $\gamma = {q['gamma']:g}$, "
+        rf"$\sigma = {q['sigma']:g}$), the run's first trial; vanilla capped at "
+        rf"{VANILLA_MAX_ITER} steps."
+    )
+    return [("policy-gradient-lqr-figure", figure_input("policy-gradient-lqr.pdf", caption))]
+
+
+def lqr_figures(records, directory):
+    return _curves_figure(
+        records,
+        directory,
+        "policy-gradient-lqr.pdf",
+        "iteration + 1",
+        r"$(J - J^*)/J^*$",
+        log_y=True,
+    )
+
+
+def plateau_margin(instance):
+    r"""On the two-state plateau (:func:`theory.examples.plateau_pair`, start state 0, from a
+    start that almost always stays in state 0 and leaves state 1), exact ascent along the
+    natural gradient reaches 90 % of the optimal return in at least 10 times fewer steps than
+    along the vanilla gradient at the same KL per step (:func:`solvers.policy_gradient.
+    softmax_ascent`: the exact average KL of each step equal, the natural and the vanilla
+    direction from the same exact gradient). This is Kakade 2001's plateau experiment in
+    qualitative form; its exact model and numbers were not read (REFERENCES marks them
+    unverified), so the model is this project's, with a plateau by construction: switching
+    from state 0 pays only once state 1 is kept, and the vanilla gradient in state 1 carries
+    the factor :math:`d^\pi(1)`, tiny while state 1 is rarely reached.
+
+    The statement is about the median start of the family (:func:`sample_plateau`): the
+    ratio :math:`r` = vanilla's steps / natural's steps has median at least 10. Decided by the
+    lower end :math:`\ell` of a distribution-free one-sided confidence bound for the median at
+    the trial's level (order statistics of the ``PLATEAU_STARTS`` ratios,
+    :func:`theory.bounds.median_confidence_interval`); margin :math:`\ell/10 - 1`. Vanilla is
+    run to ``PLATEAU_CAP`` times natural's steps: a run that has not arrived (or has stalled:
+    its policy in state 0 underflowed to deterministic, leaving state 1 unreachable and its
+    gradient exactly 0) counts as a ratio just above the cap, which can only lower
+    :math:`\ell`. Not every start is a plateau for vanilla: in the first measurement 14 of 300
+    starts, those keeping state 1 with probability above about 0.04, let vanilla arrive as fast
+    as natural; the fraction below 10 is reported with its Clopper-Pearson interval.
+
+    Each start's optimum is computed twice, by the closed form and by policy iteration, and
+    must agree within the iteration's certificate plus round-off; natural ascent must arrive
+    within ``PLATEAU_NATURAL_MAX_ITER`` steps (a start it does not is a failed part, and its
+    ratio counts as 0).
+    """
+    from solvers.policy_gradient import softmax_ascent
+    from theory.bounds import clopper_pearson, median_confidence_interval
+    from theory.examples import plateau_pair
+
+    ratios, natural_steps, vanilla_reached, stalled, agreement, runs = [], [], 0, 0, [], []
+    all_arrived = True
+    for start in instance["starts"]:
+        mdp, V_star = plateau_pair(start["gamma"], start["r_far"])
+        reference = optimal_solution(mdp)
+        agreement.append(
+            within(
+                abs(reference.V[0] - V_star[0]),
+                reference.value_error_bound + 8 * UNIT_ROUNDOFF * V_star[0],
+            )
+        )
+        target = PLATEAU_FRACTION * V_star[0]
+        natural = softmax_ascent(
+            mdp,
+            start["theta"],
+            direction="natural",
+            kl=start["kl"],
+            target=target,
+            max_iter=PLATEAU_NATURAL_MAX_ITER,
+            start=0,
+        )
+        if not natural.reached:  # natural's steps unbounded: the ratio counts as 0
+            all_arrived = False
+            ratios.append(0.0)
+            runs.append((start, natural.objectives / V_star[0], natural.objectives[:1], False))
+            continue
+        n = max(natural.iterations, 1)
+        vanilla = softmax_ascent(
+            mdp,
+            start["theta"],
+            direction="vanilla",
+            kl=start["kl"],
+            target=target,
+            max_iter=PLATEAU_CAP * n,
+            start=0,
+        )
+        vanilla_reached += vanilla.reached
+        stalled += vanilla.stalled
+        ratios.append(vanilla.iterations / n if vanilla.reached else PLATEAU_CAP + 1 / n)
+        natural_steps.append(natural.iterations)
+        runs.append(
+            (start, natural.objectives / V_star[0], vanilla.objectives / V_star[0], vanilla.stalled)
+        )
+    parts = {"optimum_two_ways": min(agreement), "natural_arrives": 1.0 if all_arrived else -1.0}
+    quantities = {"starts": len(instance["starts"])}
+    if ratios:
+        lower = median_confidence_interval(ratios, 2 * instance["alpha"])[0]
+        parts["median_ratio"] = lower / PLATEAU_FACTOR - 1
+        below = int(np.sum(np.asarray(ratios) < PLATEAU_FACTOR))
+        # the figure shows a typical start: the one of the median ratio
+        start, natural_curve, vanilla_curve, vanilla_stalled = runs[
+            int(np.argsort(ratios)[len(ratios) // 2])
+        ]
+        curves = {
+            "natural": _curve(natural_curve),
+            "vanilla": _curve(vanilla_curve),
+            "vanilla_stalled": vanilla_stalled,
+            "gamma": start["gamma"],
+            "r_far": start["r_far"],
+            "kl": start["kl"],
+        }
+        quantities.update(
+            median_ratio=float(np.median(ratios)),
+            median_ratio_lower_bound=lower,
+            median_natural_steps=float(np.median(natural_steps)) if natural_steps else None,
+            vanilla_arrived=vanilla_reached,
+            vanilla_stalled=stalled,
+            fraction_below_factor=below / len(ratios),
+            fraction_below_factor_interval=list(clopper_pearson(below, len(ratios), 0.05)),
+            curves=curves,
+        )
+    margin, parts = margin_parts(**parts)
+    quantities["parts"] = parts
+    return Outcome(
+        margin=margin,
+        quantities=quantities,
+        tolerance=float(PLATEAU_FACTOR),
+        tolerance_note="order-statistic lower bound of the median ratio at the trial's level",
+    )
+
+
+REPARAM_STEPS = (1e-1, 1e-2, 1e-3, 1e-4)
+
+
+def sample_reparam_policy(rng, max_states=5):
+    r"""A random model (every action available), softmax logits :math:`\theta = h(\psi)` with
+    :math:`h_s(\psi_s) = M_s\psi_s + c\sinh(\psi_s) + b_s` in each state (:math:`M_s = B/\lVert
+    B\rVert_2 + 1.5I`, so the Jacobian's symmetric part is at least :math:`0.5I` and :math:`h`
+    is invertible; :math:`c = 0.3`, or 0 for an affine map in a third of the trials)."""
+    mdp = random_mdp_with_every_action(
+        rng, min_states=2, max_states=max_states, min_actions=2, gammas=(0.5, 0.9)
+    )
+    S, A = mdp.n_states, mdp.n_actions
+    B = rng.normal(size=(S, A, A))
+    M = B / np.linalg.norm(B, 2, axis=(1, 2))[:, None, None] + 1.5 * np.eye(A)
+    return {
+        "mdp": mdp,
+        "psi": rng.normal(scale=0.7, size=(S, A)),
+        "M": M,
+        "offset": rng.normal(size=(S, A)),
+        "curvature": 0.0 if rng.random() < 1 / 3 else 0.3,
+    }
+
+
+def _logits(instance, psi):
+    """:math:`h(\\psi)` and its per-state Jacobians ``(S, A, A)``."""
+    M, c = instance["M"], instance["curvature"]
+    theta = np.einsum("sij,sj->si", M, psi) + c * np.sinh(psi) + instance["offset"]
+    J = M + c * np.cosh(psi)[:, :, None] * np.eye(psi.shape[1])
+    return theta, J
+
+
+def _psi_direction(exact, J, direction):
+    """The ascent direction in :math:`\\psi`, computed there as a user would: the gradient
+    :math:`J^\\top\\nabla_\\theta\\eta` per state, or the minimum-norm solution of
+    :math:`G_\\psi w = J^\\top\\nabla_\\theta\\eta` with :math:`G_\\psi = J^\\top F J` (the
+    Fisher matrix in :math:`\\psi`, block diagonal and singular like :math:`F`). Returns the
+    direction and, per state, :math:`\\kappa_s` (the ratio of the extreme non-zero singular
+    values of :math:`G_{\\psi,s}`; 1 for the gradient)."""
+    pi, d, g = exact.policy, exact.occupancy, exact.gradient
+    S, A = pi.shape
+    w, kappa = np.zeros((S, A)), np.ones(S)
+    for s in range(S):
+        rhs = J[s].T @ g[s]
+        if direction == "vanilla":
+            w[s] = rhs
+            continue
+        G = J[s].T @ (d[s] * (np.diag(pi[s]) - np.outer(pi[s], pi[s]))) @ J[s]
+        w[s] = np.linalg.lstsq(G, rhs, rcond=None)[0]
+        sv = np.linalg.svd(G, compute_uv=False)
+        kappa[s] = sv[0] / sv[-2]
+    return w, kappa
+
+
+def _spread(x):
+    """Per state, half the range of ``x``: the sup distance to the nearest constant vector
+    (a softmax ignores constants added to a state's logits)."""
+    return (x.max(axis=1) - x.min(axis=1)) / 2
+
+
+def reparam_margin(instance, direction):
+    r"""One ascent step of size :math:`\alpha` in :math:`\psi`, mapped to :math:`\theta =
+    h(\psi)`, against the step of size :math:`\alpha` taken in :math:`\theta`: the two policies
+    agree to second order in :math:`\alpha` for the natural gradient, and only to first
+    order for the vanilla one.
+
+    Derived bound. The natural direction :math:`w` in :math:`\psi` satisfies :math:`J^\top FJw
+    = J^\top\nabla_\theta\eta`, so :math:`F(Jw) = \nabla_\theta\eta` (:math:`J` invertible) and
+    :math:`Jw` is the natural direction in :math:`\theta` up to constants per state, which a
+    softmax ignores. Hence :math:`h(\psi + \alpha w) = \theta + \alpha(Jw) + \rho`, with the
+    Taylor remainder :math:`|\rho_{s,a}| \le \tfrac12\alpha^2 c\,w_{s,a}^2\max|\sinh|` over the
+    segment (0 for an affine map). The softmax is :math:`\tfrac12`-Lipschitz from the sup norm
+    of logits modulo constants (the spread, half the range) to the sup norm of probabilities
+    (its Jacobian :math:`\operatorname{diag}\pi - \pi\pi^\top` has row sums of absolute values
+    :math:`2\pi_a(1 - \pi_a) \le \tfrac12`, applied to logits shifted to the spread's midpoint;
+    along the segment), so the policies differ by at most :math:`\tfrac12(\max_s\lvert\rho\rvert
+    + \epsilon)`, :math:`\epsilon` the round-off of the two directions: :math:`10Au\,(\kappa_s
+    \lVert J_s\rVert_2\lVert w_s\rVert + \lVert D_s\rVert)` per state, :math:`\kappa_s` the
+    conditioning of :math:`G_\psi` on its range, :math:`D` the direction in :math:`\theta`,
+    plus :math:`4u` of each logit's magnitude (the map and the step). Margin: the worst of
+    :math:`1 - \text{distance}/\text{bound}` over :math:`\alpha \in \{10^{-1}, \dots,
+    10^{-4}\}` (relative to the direction's size). For an affine map (:math:`c = 0`) the bound
+    is round-off only: the natural step is then exact at any size.
+
+    The vanilla direction :math:`J^\top\nabla_\theta\eta` maps to :math:`JJ^\top\nabla_\theta
+    \eta`, not :math:`\nabla_\theta\eta` (unless :math:`JJ^\top = I` modulo constants), so
+    its policies differ at first order in :math:`\alpha` and the same bound fails.
+    """
+    mdp, psi0 = instance["mdp"], instance["psi"]
+    c = instance["curvature"]
+    A = mdp.n_actions
+    theta0, J0 = _logits(instance, psi0)
+
+    def theta_direction(exact):
+        return natural_gradient(exact) if direction == "natural" else exact.gradient
+
+    def round_off(J, w, kappa, D, theta):
+        directions = (
+            10
+            * A
+            * UNIT_ROUNDOFF
+            * (
+                kappa * np.linalg.norm(J, 2, axis=(1, 2)) * np.linalg.norm(w, axis=1)
+                + np.linalg.norm(D, axis=1)
+            )
+        )
+        return float(np.max(directions + 4 * UNIT_ROUNDOFF * np.abs(theta).max(axis=1)))
+
+    exact = policy_gradient(mdp, theta0)
+    D = theta_direction(exact)
+    w, kappa = _psi_direction(exact, J0, direction)
+    scale = max(float(np.abs(D).max()), 1e-300)
+    parts, worst_distance = {}, 0.0
+    for alpha in REPARAM_STEPS:
+        step = alpha / scale
+        theta_psi, _ = _logits(instance, psi0 + step * w)
+        theta_theta = theta0 + step * D
+        distance = float(np.abs(softmax_policy(theta_psi) - softmax_policy(theta_theta)).max())
+        segment = np.maximum(np.abs(np.sinh(psi0)), np.abs(np.sinh(psi0 + step * w)))
+        remainder = 0.5 * step**2 * c * float((w**2 * segment).max())
+        noise = round_off(J0, w, kappa, D, np.maximum(np.abs(theta_psi), np.abs(theta_theta)))
+        tolerance = 0.5 * (remainder + noise)
+        parts[f"alpha_{alpha:g}"] = within(distance, tolerance)
+        worst_distance = max(worst_distance, distance)
+    margin, parts = margin_parts(**parts)
+    return Outcome(
+        margin=margin,
+        quantities={
+            "S": mdp.n_states,
+            "A": A,
+            "affine": c == 0,
+            "worst_distance": worst_distance,
+            "parts": parts,
+        },
+        tolerance=tolerance,
+        tolerance_note="Taylor remainder of h plus the round-off of both directions",
+    )
+
+
+def natural_reparam_margin(instance):
+    """:func:`reparam_margin` along the natural gradient."""
+    return reparam_margin(instance, "natural")
+
+
+def vanilla_reparam_margin(instance):
+    """:func:`reparam_margin` along the vanilla gradient (a counterexample claim)."""
+    return reparam_margin(instance, "vanilla")
 
 
 CLAIMS = [
@@ -653,6 +1047,31 @@ CLAIMS = [
             ("vanilla iterations", "vanilla_iterations"),
             ("ratio", "iteration_ratio"),
         ],
+        tables=lqr_tables,
+        figures=lqr_figures,
+    ),
+    Claim(
+        id="natural-gradient-escapes-plateau",
+        title="The natural gradient escapes a plateau at least 10x faster than the vanilla one",
+        statement=r"\operatorname{median}\frac{k_{90\%}^{\mathrm{van}}}{k_{90\%}^{\mathrm{nat}}}"
+        r" \ge 10 \text{ at equal KL per step}",
+        source="Kakade 2001 (the plateau experiment, in qualitative form)",
+        hypotheses="the two-state plateau model, start state 0, starts on the plateau "
+        "(sample_plateau), exact gradients, the same exact KL per step for both",
+        expect="holds",
+        sample=sample_plateau,
+        evaluate=plateau_margin,
+        trials=budgets(2, 5, 20),
+        level=PLATEAU_LEVEL,
+        margin_units="smallest part: (lower bound of the median ratio) / 10 - 1",
+        report_columns=[
+            ("median ratio", "median_ratio"),
+            ("its lower bound", "median_ratio_lower_bound"),
+            ("natural steps", "median_natural_steps"),
+            ("ratio < 10", "fraction_below_factor"),
+        ],
+        tables=plateau_tables,
+        figures=plateau_figures,
     ),
     Claim(
         id="baseline-keeps-gradient-unbiased",
@@ -708,6 +1127,36 @@ CLAIMS = [
             ("LR error / bound", "lr_worst_error_over_radius"),
             ("LR radius", "lr_mean_radius"),
         ],
+    ),
+    Claim(
+        id="vanilla-policy-gradient-reparam-invariant",
+        title="A vanilla policy-gradient step is not invariant under reparameterization",
+        statement=r"\theta = h(\psi) \not\Rightarrow \pi_{h(\psi + \alpha\nabla_\psi\eta)} = "
+        r"\pi_{\theta + \alpha\nabla_\theta\eta} + O(\alpha^2)",
+        source="Kakade 2001 (the vanilla gradient is not covariant); Amari 1998",
+        hypotheses="drops the Fisher preconditioning: the plain gradient in each parameterization",
+        expect="fails",
+        sample=sample_reparam_policy,
+        evaluate=vanilla_reparam_margin,
+        trials=budgets(10, 50, 200),
+        margin_units="worst over step sizes of 1 - policy distance / second-order bound",
+        report_columns=[("distance", "worst_distance"), ("affine", "affine")],
+    ),
+    Claim(
+        id="natural-policy-gradient-reparam-invariant",
+        title="A natural policy-gradient step is invariant under reparameterization to "
+        "second order (exactly for affine maps)",
+        statement=r"\theta = h(\psi) \Rightarrow \pi_{h(\psi + \alpha G_\psi^+\nabla_\psi\eta)} "
+        r"= \pi_{\theta + \alpha F^+\nabla_\theta\eta} + O(\alpha^2)",
+        source="Kakade 2001; Amari 1998 (the covariance of the natural gradient)",
+        hypotheses="h smooth and invertible per state (affine in a third of the trials), "
+        "tabular softmax policy, pseudo-inverses of the singular Fisher matrices",
+        expect="holds",
+        sample=sample_reparam_policy,
+        evaluate=natural_reparam_margin,
+        trials=budgets(10, 50, 200),
+        margin_units="worst over step sizes of 1 - policy distance / second-order bound",
+        report_columns=[("distance", "worst_distance"), ("affine", "affine")],
     ),
     Claim(
         id="compatible-features-give-natural-gradient",

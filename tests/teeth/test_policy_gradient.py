@@ -160,3 +160,48 @@ def test_lqr_optimum_of_the_undiscounted_riccati_equation(monkeypatch, caught):
 
     monkeypatch.setattr(theory.lqr.LQR, "optimal_gain", undiscounted)
     caught("natural-gradient-lqr")
+
+
+def test_plateau_natural_step_without_the_fisher_inverse(monkeypatch, caught):
+    """The ascent's "natural" direction is the vanilla gradient: both methods then take the
+    same steps, and the median ratio is 1."""
+    import solvers.policy_gradient as library
+
+    monkeypatch.setattr(library, "natural_gradient", lambda exact: exact.gradient)
+    caught("natural-gradient-escapes-plateau")
+
+
+def test_plateau_natural_step_weighted_by_the_occupancy(monkeypatch, caught):
+    """w = d(s) (A - mean A): the Fisher matrix inverted per state but its occupancy weight
+    d(s) kept, so the direction, like the vanilla one, vanishes in the rarely reached state."""
+    import solvers.policy_gradient as library
+
+    original = library.natural_gradient
+    monkeypatch.setattr(
+        library, "natural_gradient", lambda exact: exact.occupancy[:, None] * original(exact)
+    )
+    caught("natural-gradient-escapes-plateau")
+
+
+def test_reparam_natural_gradient_weighted_by_the_occupancy(monkeypatch, caught):
+    """The theta-space natural direction d(s) (A - mean A): the Fisher matrix's occupancy
+    weights kept, so it is no longer F^+ grad, which the psi-space step still maps to."""
+    original = claims.natural_gradient
+    monkeypatch.setattr(
+        claims, "natural_gradient", lambda exact: exact.occupancy[:, None] * original(exact)
+    )
+    caught("natural-policy-gradient-reparam-invariant")
+
+
+def test_reparam_gradient_without_the_policy_factor(monkeypatch, caught):
+    """grad = d(s) A(s, a), the pi(a|s) dropped: the psi-space natural step solves the Fisher
+    system with the wrong right-hand side, and no longer maps to the advantage."""
+    original = claims.policy_gradient
+
+    def without_pi(mdp, theta, **options):
+        exact = original(mdp, theta, **options)
+        gradient = exact.occupancy[:, None] * exact.advantage
+        return type(exact)(**{**exact.__dict__, "gradient": gradient})
+
+    monkeypatch.setattr(claims, "policy_gradient", without_pi)
+    caught("natural-policy-gradient-reparam-invariant")

@@ -83,7 +83,7 @@ def test_natural_gradient_three_ways():
 
 def test_bad_input_is_named():
     mdp, rng = _model(5)
-    with pytest.raises(InvalidArgumentError, match=r"theta must hold 15 finite logits"):
+    with pytest.raises(InvalidArgumentError, match=r"theta must hold 15 logits"):
         policy_gradient(mdp, np.zeros(4))
     with pytest.raises(InvalidArgumentError, match="h must be a positive number"):
         finite_difference_gradient(mdp, np.zeros((5, 3)), 0.0)
