@@ -1017,6 +1017,185 @@ def reparam_margin(instance, direction):
     )
 
 
+POWER_SEEDS = 30
+POWER_ROLLOUTS = 1000
+POWER_LEVEL = 1e-3
+POWER_WINDOW = 100
+# the competitors' settings: each gets the best of its grid by its median over the trial's
+# seeds, chosen on the same seeds (a selection that favours them)
+FD_GRID = tuple((n, step) for n in (12, 20) for step in (10.0, 30.0, 100.0))
+LR_GRID = tuple((variance, step) for variance in (400.0, 4000.0) for step in (10.0, 30.0, 100.0))
+CHECKPOINTS = np.arange(0, POWER_ROLLOUTS + 1, 10)
+
+
+def sample_power(rng, alpha=POWER_LEVEL / 10):
+    """``POWER_SEEDS`` independent seeds for each method's runs, and the trial's level."""
+    return {"seeds": rng.integers(2**63, size=(POWER_SEEDS, 3)).tolist(), "alpha": alpha}
+
+
+def _median_lower_bound(differences, alpha):
+    """The lower end of a distribution-free one-sided ``1 - alpha`` confidence bound for the
+    median of the distribution the ``differences`` come from, and a margin of that bound:
+    the bound over the median's magnitude (>= 0 iff the bound is)."""
+    from theory.bounds import median_confidence_interval
+
+    lower = median_confidence_interval(differences, 2 * alpha)[0]
+    median = float(np.median(differences))
+    return lower, lower / max(abs(median), 1e-300)
+
+
+def power_margin(instance):
+    r"""PoWER on the DMP surrogate (:mod:`theory.movement_primitive`, Kober's sample task)
+    improves its return, and at equal rollouts (1000) ends above finite-difference and vanilla
+    likelihood-ratio search (:mod:`solvers.policy_search`) — Kober & Peters 2011's qualitative
+    claim, on this surrogate.
+
+    Over the ``POWER_SEEDS`` seeds of the trial, four statements about medians, each decided
+    by the lower end of a distribution-free one-sided confidence bound (order statistics,
+    :func:`theory.bounds.median_confidence_interval`) at a quarter of the trial's level (the
+    claim's level split over trials, then over the four): (i) the return of PoWER's final
+    weights exceeds the start's, :math:`R(\theta_{1000}) - R(\theta_0) > 0`; (ii) its trend
+    rises: the mean return of its weights over the last 100 rollouts exceeds the mean over
+    the first 100; (iii) paired by seed, :math:`R^{PoWER}_{1000} - R^{FD}_{1000} > 0`;
+    (iv) the same against the likelihood ratio. Each competitor runs with the best setting of
+    its grid (``FD_GRID``: perturbations per gradient and normalized step; ``LR_GRID``: search
+    variance and normalized step) by its median over the same seeds — chosen in-sample, which
+    favours the competitor. Margin of a part: the bound over the median's magnitude.
+
+    Cross-check (v): the return of PoWER's final weights by the linear response against direct
+    Euler integration, within :math:`10\,T u\,(1 + \lVert\theta\rVert_1)\,s`, :math:`s` the
+    largest magnitude among the start's trajectory and the response columns: each of the
+    :math:`n + 1` integrations behind the response and the direct one makes :math:`T` steps,
+    each with a rounding of a few ulps of the quantities it adds, carried forward by a stable
+    (contracting) recurrence; :math:`\exp(-\lvert\cdot\rvert)` is 1-Lipschitz.
+    """
+    from solvers.policy_search import finite_difference_search, likelihood_ratio_search, power
+    from theory.movement_primitive import MovementPrimitive
+
+    primitive = MovementPrimitive()
+    alpha = instance["alpha"] / 4
+    seeds = instance["seeds"]
+    runs = [power(primitive, np.random.default_rng(s[0]), rollouts=POWER_ROLLOUTS) for s in seeds]
+    final = np.array([r.returns[-1] for r in runs])
+    start = np.array([r.returns[0] for r in runs])
+    late = np.array([r.returns[-POWER_WINDOW:].mean() for r in runs])
+    early = np.array([r.returns[1 : POWER_WINDOW + 1].mean() for r in runs])
+
+    def best_of(grid, search, column, keyword):
+        best = None
+        for first, step in grid:
+            finals = [
+                search(
+                    primitive,
+                    np.random.default_rng(s[column]),
+                    rollouts=POWER_ROLLOUTS,
+                    step=step,
+                    **{keyword: first},
+                )
+                for s in seeds
+            ]
+            score = np.median([r.returns[-1] for r in finals])
+            if best is None or score > best[0]:
+                best = (score, (first, step), finals)
+        return best
+
+    fd_score, fd_setting, fd_runs = best_of(FD_GRID, finite_difference_search, 1, "perturbations")
+    lr_score, lr_setting, lr_runs = best_of(LR_GRID, likelihood_ratio_search, 2, "variance")
+    fd_final = np.array([r.return_at(POWER_ROLLOUTS) for r in fd_runs])
+    lr_final = np.array([r.return_at(POWER_ROLLOUTS) for r in lr_runs])
+    parts, bounds = {}, {}
+    for name, differences in (
+        ("rises", final - start),
+        ("trend_rises", late - early),
+        ("beats_finite_differences", final - fd_final),
+        ("beats_likelihood_ratio", final - lr_final),
+    ):
+        bounds[name], parts[name] = _median_lower_bound(differences, alpha)
+    theta = runs[0].weights
+    free, Phi = primitive._response
+    direct = np.exp(-np.abs(primitive.goal - primitive.integrate(theta))).mean()
+    scale = max(1.0, float(np.abs(free).max()), float(np.abs(Phi).max()))
+    tolerance = 10 * primitive.steps * UNIT_ROUNDOFF * (1 + np.abs(theta).sum()) * scale
+    parts["return_two_ways"] = within(abs(direct - runs[0].returns[-1]), tolerance)
+    margin, parts = margin_parts(**parts)
+
+    def median_curve(searches):
+        return np.median([[r.return_at(c) for c in CHECKPOINTS] for r in searches], axis=0)
+
+    return Outcome(
+        margin=margin,
+        quantities={
+            "seeds": len(seeds),
+            "power_median_final": float(np.median(final)),
+            "fd_median_final": float(np.median(fd_final)),
+            "lr_median_final": float(np.median(lr_final)),
+            "start_return": float(start[0]),
+            "fd_setting": {"perturbations": fd_setting[0], "step": fd_setting[1]},
+            "lr_setting": {"variance": lr_setting[0], "step": lr_setting[1]},
+            "lower_bounds": bounds,
+            "parts": parts,
+            "curves": {
+                "rollouts": CHECKPOINTS.tolist(),
+                "power": median_curve(runs).tolist(),
+                "finite_differences": median_curve(fd_runs).tolist(),
+                "likelihood_ratio": median_curve(lr_runs).tolist(),
+            },
+        },
+        tolerance=tolerance,
+        tolerance_note="order-statistic bounds of the medians; round-off of the two returns",
+    )
+
+
+def power_tables(records):
+    """The PoWER figure's LaTeX (the PDF comes from ``report --figures``)."""
+    from checks.latex import figure_input
+
+    records = [r for r in records if r.get("outcome")]
+    if not records:
+        return []
+    q = records[0]["outcome"]["quantities"]
+    fd, lr = q["fd_setting"], q["lr_setting"]
+    caption = (
+        r"PoWER on the one-dimensional movement primitive (10 weights, return "
+        r"$\operatorname{mean}_t e^{-|1 - y_t|}$) against finite differences "
+        rf"({fd['perturbations']} perturbations per gradient, step {fd['step']:g}) and the "
+        rf"vanilla likelihood ratio (variance {lr['variance']:g}, step {lr['step']:g}), each "
+        rf"at its best grid setting: median return over {q['seeds']} seeds against the "
+        r"rollouts spent, the run's first trial."
+    )
+    return [("policy-search-power-figure", figure_input("policy-search-power.pdf", caption))]
+
+
+def power_figures(records, directory):
+    """Median return against rollouts for the three searches."""
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    records = [r for r in records if r.get("outcome")]
+    if not records:
+        return []
+    curves = records[0]["outcome"]["quantities"]["curves"]
+    fig, ax = plt.subplots(figsize=(3.6, 2.8))
+    for name, label, style in (
+        ("power", "PoWER", "-"),
+        ("finite_differences", "finite differences", "--"),
+        ("likelihood_ratio", "likelihood ratio", ":"),
+    ):
+        ax.plot(curves["rollouts"], curves[name], style, lw=1.2, label=label)
+    ax.set_xlabel("rollouts")
+    ax.set_ylabel("return of the current weights")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = os.path.join(directory, "policy-search-power.pdf")
+    fig.savefig(path)
+    plt.close(fig)
+    return [path]
+
+
 def natural_reparam_margin(instance):
     """:func:`reparam_margin` along the natural gradient."""
     return reparam_margin(instance, "natural")
@@ -1157,6 +1336,31 @@ CLAIMS = [
         trials=budgets(10, 50, 200),
         margin_units="worst over step sizes of 1 - policy distance / second-order bound",
         report_columns=[("distance", "worst_distance"), ("affine", "affine")],
+    ),
+    Claim(
+        id="power-improves-return",
+        title="PoWER improves a movement primitive's return and beats finite differences and "
+        "the likelihood ratio at equal rollouts",
+        statement=r"\operatorname{median}(R^{PoWER}_{1000} - R_0) > 0,\ "
+        r"\operatorname{median}(R^{PoWER}_{1000} - R^{FD}_{1000}) > 0,\ "
+        r"\operatorname{median}(R^{PoWER}_{1000} - R^{LR}_{1000}) > 0",
+        source="Kober & Peters 2011 (PoWER; the qualitative comparison); the task: Kober's "
+        "sample code's description; the primitive: Ijspeert et al. 2013",
+        hypotheses="the one-dimensional DMP surrogate, 1000 rollouts per method, each "
+        "competitor at its best grid setting",
+        expect="holds",
+        sample=sample_power,
+        evaluate=power_margin,
+        trials=budgets(1, 3, 10),
+        level=POWER_LEVEL,
+        margin_units="smallest part: lower bound of the median difference / its median",
+        report_columns=[
+            ("PoWER", "power_median_final"),
+            ("FD", "fd_median_final"),
+            ("LR", "lr_median_final"),
+        ],
+        tables=power_tables,
+        figures=power_figures,
     ),
     Claim(
         id="compatible-features-give-natural-gradient",

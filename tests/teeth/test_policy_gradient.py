@@ -1,6 +1,6 @@
-"""Teeth of the natural-policy-gradient claims: a Fisher matrix without the occupancy weights,
-a compatible critic fitted without its weights, and a "natural" step that is the vanilla
-gradient (the preconditioning forgotten)."""
+"""Teeth of the policy-gradient claims, each test naming its planted bug: among them a Fisher
+matrix without the occupancy weights, a "natural" step that is the vanilla gradient, a plateau
+ascent whose natural direction keeps the occupancy, and PoWER keeping its worst rollouts."""
 
 import numpy as np
 
@@ -205,3 +205,39 @@ def test_reparam_gradient_without_the_policy_factor(monkeypatch, caught):
 
     monkeypatch.setattr(claims, "policy_gradient", without_pi)
     caught("natural-policy-gradient-reparam-invariant")
+
+
+def _patched_power(monkeypatch, replace):
+    """PoWER with one line of its update changed, as ``replace(source) -> source``."""
+    import inspect
+
+    import solvers.policy_search as search
+
+    source = replace(inspect.getsource(search.power))
+    namespace = dict(vars(search))
+    exec(compile(source, search.__file__, "exec"), namespace)
+    monkeypatch.setattr(search, "power", namespace["power"])
+
+
+def test_power_keeps_the_worst_rollouts(monkeypatch, caught):
+    """The rollouts sorted ascending: the "best" ten are the worst ten (a sign slip)."""
+
+    def worst(source):
+        assert "np.argsort(-tried_returns" in source
+        return source.replace("np.argsort(-tried_returns", "np.argsort(tried_returns")
+
+    _patched_power(monkeypatch, worst)
+    caught("power-improves-return")
+
+
+def test_power_averages_every_rollout(monkeypatch, caught):
+    """The selection of the best rollouts dropped: the update averages every rollout so far,
+    whose returns are all alike, so the mean barely leaves the average of its own noise."""
+
+    def every(source):
+        old = "best = order[:n_best]"
+        assert old in source
+        return source.replace(old, "best = order")
+
+    _patched_power(monkeypatch, every)
+    caught("power-improves-return")

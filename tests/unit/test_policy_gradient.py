@@ -118,3 +118,70 @@ def test_optimal_baseline_lowers_reinforce_variance():
     plain = likelihood_ratio_gradient(episodes, estimator="reinforce").var(axis=0)
     based = likelihood_ratio_gradient(episodes, estimator="reinforce", baseline=fit).var(axis=0)
     assert (based <= plain).all()
+
+
+def test_policy_kl_matches_its_definition_and_its_quadratic_model():
+    """The average KL of two softmax policies from their logits, against the definition, and
+    against the Fisher quadratic 1/2 t^2 D^T F D for a small step (remainder O(t^3))."""
+    from solvers.policy_gradient import policy_kl, softmax_policy
+
+    mdp, rng = _model(3)
+    theta = rng.normal(size=(5, 3))
+    D = rng.normal(size=(5, 3))
+    weights = rng.dirichlet(np.ones(5))
+    p, q = softmax_policy(theta), softmax_policy(theta + D)
+    direct = weights @ (p * np.log(p / q)).sum(axis=1)
+    assert policy_kl(theta, theta + D, weights) == pytest.approx(direct, rel=1e-12)
+    exact = policy_gradient(mdp, theta)
+    F = fisher_matrix(exact) * (1 - mdp.gamma)  # the normalized occupancy
+    t = 1e-4
+    quadratic = 0.5 * t**2 * D.ravel() @ F @ D.ravel()
+    kl = policy_kl(theta, theta + t * D, (1 - mdp.gamma) * exact.occupancy)
+    assert abs(kl - quadratic) < 10 * t**3 * np.abs(D).max() ** 3
+    # an action of probability 0 (underflowed) contributes nothing
+    saturated = np.array([[0.0, -1000.0]])
+    assert policy_kl(saturated, saturated + np.array([[0.0, 5.0]]), [1.0]) == 0.0
+
+
+def test_softmax_ascent_keeps_its_budget_and_rises_on_the_plateau():
+    """Each step's exact KL is the budget; the natural ascent reaches 90 % of V*(0) from the
+    plateau, the vanilla one from the same start stalls with the start state's switching
+    probability underflowed (state 1 unreachable, its gradient exactly 0)."""
+    from solvers.policy_gradient import softmax_ascent, softmax_policy
+    from theory.examples import plateau_pair
+
+    mdp, V_star = plateau_pair(0.9, 3.0)
+    theta0 = np.array([[0.0, np.log(1e-3)], [np.log(1e-2), 0.0]])
+    target = 0.9 * V_star[0]
+    natural = softmax_ascent(mdp, theta0, direction="natural", kl=5e-3, target=target, start=0)
+    assert natural.reached and not natural.stalled
+    np.testing.assert_allclose(natural.kls, 5e-3, rtol=1e-9)
+    assert natural.objectives[-1] >= target > natural.objectives[-2]
+    vanilla = softmax_ascent(mdp, theta0, direction="vanilla", kl=5e-3, target=target, start=0)
+    assert vanilla.stalled and not vanilla.reached
+    assert softmax_policy(vanilla.theta)[0, 1] == 0.0
+    assert vanilla.objectives[-1] < target
+
+
+def test_softmax_ascent_refuses_bad_input():
+    from solvers.policy_gradient import softmax_ascent
+    from theory.examples import plateau_pair
+
+    mdp, _ = plateau_pair(0.9)
+    with pytest.raises(InvalidArgumentError, match="direction must be one of"):
+        softmax_ascent(mdp, np.zeros((2, 2)), direction="newton")
+    with pytest.raises(InvalidArgumentError, match="kl must be a positive number, got -1"):
+        softmax_ascent(mdp, np.zeros((2, 2)), kl=-1)
+    with pytest.raises(InvalidArgumentError, match="target must be a finite number"):
+        softmax_ascent(mdp, np.zeros((2, 2)), target=np.nan)
+    with pytest.raises(InvalidArgumentError, match="theta must be finite"):
+        softmax_ascent(mdp, np.array([[0.0, np.inf], [0.0, 0.0]]))
+
+
+def test_plateau_pair_closed_form_is_the_optimum():
+    from checks.references import optimal_solution
+    from theory.examples import plateau_pair
+
+    for gamma, r_far in ((0.9, 3.0), (0.9, 0.5), (0.8, 1.1), (0.95, 2.0)):
+        mdp, V_star = plateau_pair(gamma, r_far)
+        np.testing.assert_allclose(optimal_solution(mdp).V, V_star, rtol=1e-12)
