@@ -100,31 +100,49 @@ def lp_slack(lp_result):
     return lp_result.optimum_error_bound
 
 
-def convergence_toward_zero(first, last, alpha, asymptotic_ratio):
+def convergence_toward_zero(first, last, alpha, asymptotic_ratio, *, paired=True):
     r"""Decide that a learner's error falls *toward zero* between two amounts of experience.
 
     ``first``, ``last``: each independent run's error at the earlier and the later checkpoint.
     A learner that converges to the right point has, once its transient has decayed, a ratio
     ``last / first`` near ``asymptotic_ratio`` :math:`\rho` (from the rate at which its
     fluctuations shrink, derived by the caller); one that converges elsewhere stalls at its bias
-    and its ratio goes to 1. The statement is that the median run's ratio is below
-    :math:`\tau = \sqrt\rho`, the geometric midpoint between the two, decided by the upper end
-    :math:`u` of a distribution-free one-sided ``1 - alpha`` confidence bound for that median
-    (order statistics, ``theory.bounds.median_confidence_interval``).
+    and its ratio goes to 1. The statement is that the ratio is below :math:`\tau =
+    \sqrt\rho`, the geometric midpoint between the two, decided at level ``alpha`` by
+    distribution-free confidence bounds for medians (order statistics,
+    ``theory.bounds.median_confidence_interval``):
 
-    Returns ``(margin, quantities)``: margin :math:`1 - u/\tau`, and the median ratio, ``u`` and
-    :math:`\tau`.
+    * ``paired=True`` (the same run at both checkpoints): the median run's ratio, by the upper
+      end :math:`u` of a one-sided ``1 - alpha`` bound for it;
+    * ``paired=False`` (independent estimates at the two sizes): the ratio of the medians of
+      the two errors, by :math:`u` = the upper ``1 - alpha/2`` bound of the later median over
+      the lower ``1 - alpha/2`` bound of the earlier one. A ratio of two independent errors
+      is heavy-tailed (one small error in the denominator makes it large), a ratio of medians
+      is not: with the same runs, far more power.
+
+    Returns ``(margin, quantities)``: margin :math:`1 - u/\tau`, and the median ratio (or
+    the ratio of the medians), ``u`` and :math:`\tau`.
     """
     import numpy as np
 
     from theory.bounds import median_confidence_interval
 
-    ratios = np.asarray(last, dtype=float) / np.asarray(first, dtype=float)
-    # a two-sided interval at 2 alpha has each side at level alpha
-    bound = median_confidence_interval(ratios, 2 * alpha)[1]
+    first = np.asarray(first, dtype=float)
+    last = np.asarray(last, dtype=float)
+    if paired:
+        ratios = last / first
+        # a two-sided interval at 2 alpha has each side at level alpha
+        bound = median_confidence_interval(ratios, 2 * alpha)[1]
+        ratio = float(np.median(ratios))
+    else:
+        # each two-sided interval at alpha has each side at alpha / 2
+        bound = (
+            median_confidence_interval(last, alpha)[1] / median_confidence_interval(first, alpha)[0]
+        )
+        ratio = float(np.median(last) / np.median(first))
     threshold = math.sqrt(asymptotic_ratio)
     return 1.0 - bound / threshold, {
-        "median_ratio": float(np.median(ratios)),
+        "median_ratio": ratio,
         "ratio_upper_bound": bound,
         "threshold": threshold,
     }

@@ -57,22 +57,27 @@ inner product :math:`|\nabla J^\top\Delta| \le \sqrt{2\kappa\,\nabla J^\top\bar 
 
 from __future__ import annotations
 
+import enum
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from solvers.learning import _TransitionSampler, start_distribution
+from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
 from theory.validation import check_rng, integer, real_array
 
 __all__ = [
     "DIRECTIONS",
+    "AscentStatus",
     "Episodes",
     "LQRDescent",
     "PolicyGradient",
     "SoftmaxAscent",
     "compatible_critic",
+    "episodic_natural_actor_critic",
     "finite_difference_gradient",
     "finite_horizon_gradient",
     "fisher_matrix",
@@ -80,6 +85,7 @@ __all__ = [
     "lqr_descent",
     "natural_gradient",
     "optimal_baseline",
+    "path_natural_gradient",
     "policy_kl",
     "policy_gradient",
     "sample_episodes",
@@ -90,10 +96,28 @@ __all__ = [
 
 DIRECTIONS = ("natural", "vanilla")
 MAX_HALVINGS = 60
+# the largest step multiplier tried before a direction counts as stalled
+MAX_STEP = 2.0**200
+
+
+class AscentStatus(enum.Enum):
+    """Outcome of :func:`lqr_descent` and :func:`softmax_ascent`; the value is the message."""
+
+    REACHED = "reached the target"
+    ITERATION_LIMIT = "took max_iter steps without reaching the target"
+    STALLED = (
+        "stalled before the target: the direction is zero, or no step of the KL budget "
+        "changes the policy (or, on an LQR, keeps it stabilising and improving) in floating "
+        "point"
+    )
+
+    @classmethod
+    def success_member(cls):
+        return cls.REACHED
 
 
 @dataclass(frozen=True)
-class LQRDescent:
+class LQRDescent(ResultCore):
     """The path of :func:`lqr_descent`.
 
     Attributes
@@ -109,9 +133,10 @@ class LQRDescent:
         (before any halving), the decrease it promises to first order.
     halvings : int
         Steps halved to keep the system stable and the cost decreasing.
-    converged : bool
-        The relative suboptimality reached ``tol`` within ``max_iter`` steps.
     iterations : int
+    status : AscentStatus
+        ``REACHED``: the relative suboptimality reached ``tol`` within ``max_iter`` steps.
+    seconds : float
     """
 
     K: np.ndarray
@@ -119,11 +144,16 @@ class LQRDescent:
     costs: np.ndarray
     first_order: np.ndarray
     halvings: int
-    converged: bool
     iterations: int
+    status: AscentStatus
+    seconds: float
+
+    @property
+    def converged(self):
+        return self.status is AscentStatus.REACHED
 
 
-def lqr_descent(lqr, K0, *, direction="natural", kl=1e-3, tol=1e-6, max_iter=10_000):
+def lqr_descent(lqr, K0, *, direction="natural", kl=1e-3, tol=1e-6, max_iter=10_000, throw=True):
     r"""Policy-gradient descent on an :class:`~theory.lqr.LQR` with a KL budget per step.
 
     Each step :math:`K \leftarrow K - \eta D` with :math:`D` the natural gradient
@@ -132,8 +162,11 @@ def lqr_descent(lqr, K0, *, direction="natural", kl=1e-3, tol=1e-6, max_iter=10_
     ``kl``; a step that would destabilize the system or raise the cost is halved until it does
     neither (counted in ``halvings``; after ``MAX_HALVINGS`` halvings the descent has stalled
     at round-off and stops). Stops when :math:`J - J^* \le` ``tol`` :math:`J^*`, with
-    :math:`J^*` the Riccati optimum's cost.
+    :math:`J^*` the Riccati optimum's cost. ``throw``: raise
+    :class:`~theory.errors.SolverFailure` unless the status is ``REACHED`` (``False``: return
+    the result whatever its status).
     """
+    began = time.perf_counter()
     if direction not in DIRECTIONS:
         raise InvalidArgumentError(f"direction must be one of {DIRECTIONS}, got {direction!r}")
     for name, value in (("kl", kl), ("tol", tol)):
@@ -143,14 +176,18 @@ def lqr_descent(lqr, K0, *, direction="natural", kl=1e-3, tol=1e-6, max_iter=10_
     K = lqr.check_gain(K0, "K0").copy()
     optimum = lqr.cost(lqr.optimal_gain())
     value = lqr.evaluate(K)
-    gains, costs, first_order, halvings, converged = [K], [value.cost], [], 0, False
-    for _ in range(max_iter):
+    gains, costs, first_order, halvings = [K], [value.cost], [], 0
+    status = AscentStatus.ITERATION_LIMIT
+    for _ in range(max_iter + 1):
         if value.cost - optimum <= tol * optimum:
-            converged = True
+            status = AscentStatus.REACHED
+            break
+        if len(costs) > max_iter:
             break
         D = value.natural_gradient if direction == "natural" else value.gradient
         size = lqr.average_kl(K, D)
         if size <= 0:  # a zero direction: a stationary point
+            status = AscentStatus.STALLED
             break
         eta = np.sqrt(kl / size)
         first_order.append(float(-eta * np.sum(value.gradient * D)))
@@ -162,26 +199,27 @@ def lqr_descent(lqr, K0, *, direction="natural", kl=1e-3, tol=1e-6, max_iter=10_
             halvings += 1
             candidate = K - eta * D
         else:  # no decrease within 2^-60 of the KL step: stalled at round-off
+            status = AscentStatus.STALLED
             break
         K = candidate
         value = lqr.evaluate(K)
         gains.append(K)
         costs.append(value.cost)
-    else:
-        converged = value.cost - optimum <= tol * optimum
-    return LQRDescent(
+    result = LQRDescent(
         K=K,
         gains=gains,
         costs=np.array(costs),
         first_order=np.array(first_order),
         halvings=halvings,
-        converged=bool(converged),
         iterations=len(costs) - 1,
+        status=status,
+        seconds=time.perf_counter() - began,
     )
+    return finish(result, throw, "lqr_descent")
 
 
 @dataclass(frozen=True)
-class SoftmaxAscent:
+class SoftmaxAscent(ResultCore):
     """The path of :func:`softmax_ascent`.
 
     Attributes
@@ -192,26 +230,30 @@ class SoftmaxAscent:
         :math:`\\eta(\\theta_k)` at every iterate, the start included.
     kls : ndarray
         The average KL divergence of each step (the budget, to the root finder's accuracy).
-    reached : bool
-        :math:`\\eta \\ge` ``target`` within ``max_iter`` steps.
-    stalled : bool
-        The direction was zero, or even a step of length ``MAX_STEP`` changed the policy by
-        less than the budget: in floating point the ascent cannot move (a policy whose
-        probabilities have underflowed to 0 leaves states unreached, with zero gradient).
     iterations : int
         Steps taken (to the target, when reached).
+    status : AscentStatus
+        ``STALLED``: the direction was zero, or even a step of length ``MAX_STEP`` changed the
+        policy by less than the budget: in floating point the ascent cannot move (a policy
+        whose probabilities have underflowed to 0 leaves states unreached, with zero
+        gradient).
+    seconds : float
     """
 
     theta: np.ndarray
     objectives: np.ndarray
     kls: np.ndarray
-    reached: bool
-    stalled: bool
     iterations: int
+    status: AscentStatus
+    seconds: float
 
+    @property
+    def reached(self):
+        return self.status is AscentStatus.REACHED
 
-# the largest step multiplier tried before a direction counts as stalled
-MAX_STEP = 2.0**200
+    @property
+    def stalled(self):
+        return self.status is AscentStatus.STALLED
 
 
 def policy_kl(theta, new_theta, weights):
@@ -231,7 +273,7 @@ def _log_softmax(theta):
 
 
 def softmax_ascent(
-    mdp, theta0, *, direction="natural", kl=1e-2, target=None, max_iter=10_000, start=None
+    mdp, theta0, *, target, direction="natural", kl=1e-2, max_iter=10_000, start=None, throw=True
 ):
     r"""Exact policy-gradient ascent of a tabular softmax policy with a KL budget per step.
 
@@ -243,25 +285,31 @@ def softmax_ascent(
     not, and a step scaled by the model would overflow). The KL of a step is convex and
     increasing in :math:`t` (an exponential family in its natural parameter), so the root is
     unique; Brent's method finds it to a relative ``1e-12``. Stops when :math:`\eta \ge`
-    ``target`` (``None``: never before ``max_iter``), or when the ascent has stalled
-    (:class:`SoftmaxAscent`).
+    ``target`` (status ``REACHED``), after ``max_iter`` steps, or when the ascent has stalled
+    (:class:`SoftmaxAscent`). ``throw``: raise :class:`~theory.errors.SolverFailure` unless
+    the target was reached (``False``: return the result whatever its status).
     """
     from scipy.optimize import brentq
 
+    began = time.perf_counter()
     if direction not in DIRECTIONS:
         raise InvalidArgumentError(f"direction must be one of {DIRECTIONS}, got {direction!r}")
     if not (np.isfinite(kl) and kl > 0):
         raise InvalidArgumentError(f"kl must be a positive number, got {kl!r}")
-    if target is not None and not np.isfinite(target):
-        raise InvalidArgumentError(f"target must be a finite number or None, got {target!r}")
+    if not (isinstance(target, (int, float, np.number)) and np.isfinite(target)):
+        raise InvalidArgumentError(f"target must be a finite number, got {target!r}")
     integer(max_iter, "max_iter")
     mdp = _softmax_mdp(mdp)
     theta = _theta(mdp, theta0).copy()
     exact = policy_gradient(mdp, theta, start=start)
-    objectives, kls, stalled = [exact.objective], [], False
+    objectives, kls = [exact.objective], []
+    status = AscentStatus.ITERATION_LIMIT
     gamma = float(mdp.gamma)
-    for _ in range(max_iter):
-        if target is not None and exact.objective >= target:
+    for _ in range(max_iter + 1):
+        if exact.objective >= target:
+            status = AscentStatus.REACHED
+            break
+        if len(kls) == max_iter:
             break
         D = natural_gradient(exact) if direction == "natural" else exact.gradient
         weights = (1 - gamma) * exact.occupancy
@@ -273,22 +321,22 @@ def softmax_ascent(
         while excess(high) < 0 and high < MAX_STEP:
             high *= 2
         if not np.any(D) or excess(high) < 0:
-            stalled = True
+            status = AscentStatus.STALLED
             break
         t = brentq(excess, 0.0, high, xtol=1e-300, rtol=1e-12)
         kls.append(excess(t) + kl)
         theta = theta + t * D
         exact = policy_gradient(mdp, theta, start=start)
         objectives.append(exact.objective)
-    reached = target is not None and exact.objective >= target
-    return SoftmaxAscent(
+    result = SoftmaxAscent(
         theta=theta,
         objectives=np.array(objectives),
         kls=np.array(kls),
-        reached=bool(reached),
-        stalled=stalled,
         iterations=len(objectives) - 1,
+        status=status,
+        seconds=time.perf_counter() - began,
     )
+    return finish(result, throw, "softmax_ascent")
 
 
 def _theta(mdp, theta):
@@ -458,6 +506,64 @@ def finite_horizon_gradient(mdp, theta, horizon, *, start=None):
         gradient += mdp.gamma**t * d[:, None] * pi * (Q - V[:, None])
         d = P_pi.T @ d
     return gradient, float(start_distribution(mdp, start) @ values[H][1])
+
+
+def path_natural_gradient(mdp, theta, horizon, *, start=None):
+    r"""The natural gradient of :math:`\eta_H` in the metric of ``horizon``-step paths:
+    the minimum-norm solution of :math:`G_H w = \nabla\eta_H`, with the path Fisher matrix
+    :math:`G_H = \sum_{t<H}\sum_s d_t(s)F_s` (:math:`d_t = \mu^\top P_\pi^t`, undiscounted:
+    the score of a path is the plain sum of its steps' scores). Block by block, with
+    :math:`c_s = \sum_{t<H}d_t(s)` and :math:`\sum_a\partial_{s,a}\eta_H = 0`,
+    :math:`w_s = \nabla_s\eta_H/(c_s\pi_s) - \text{its mean}`; 0 where :math:`c_s = 0`. This is
+    what episodic natural actor-critic estimates (:func:`episodic_natural_actor_critic`); it
+    is not Kakade's :func:`natural_gradient`, whose metric weights the states by the
+    discounted occupancy. Returns ``(w, gradient)``, both ``(S, A)``."""
+    mdp = _softmax_mdp(mdp)
+    theta = _theta(mdp, theta)
+    H = integer(horizon, "horizon")
+    gradient, _ = finite_horizon_gradient(mdp, theta, H, start=start)
+    pi = softmax_policy(theta)
+    P_pi = mdp.policy_matrix(pi, validate=False)
+    d = start_distribution(mdp, start)
+    visits = np.zeros(mdp.n_states)
+    for _ in range(H):
+        visits += d
+        d = P_pi.T @ d
+    reached = visits > 0
+    ratio = np.divide(
+        gradient,
+        visits[:, None] * pi,
+        out=np.zeros_like(gradient),
+        where=reached[:, None] & (pi > 0),
+    )
+    w = ratio - ratio.mean(axis=1, keepdims=True)
+    return np.where(reached[:, None], w, 0.0), gradient
+
+
+def episodic_natural_actor_critic(episodes):
+    r"""Episodic natural actor-critic (Peters & Schaal 2008): the least-squares regression of
+    each episode's discounted return :math:`R_i = \sum_t\gamma^tr_t` on :math:`[\sum_t
+    \psi_t, 1]`. Returns ``(w, baseline)``: ``w`` of shape ``(S, A)``, the minimum-norm
+    coefficients of the score sums (their null directions, a constant per state, are not
+    identified by the data), and the intercept.
+
+    In the population the coefficients are :math:`\operatorname{Cov}(X)^{+}
+    \operatorname{Cov}(X, R)` with :math:`X = \sum_t\psi_t`: :math:`E[X] = 0`, so
+    :math:`\operatorname{Cov}(X) = E[XX^\top] = G_H` (the cross terms of different steps
+    vanish) and :math:`\operatorname{Cov}(X, R) = E[XR] = \nabla\eta_H` (REINFORCE) — the
+    path natural gradient of :func:`path_natural_gradient`; the estimate is consistent."""
+    theta = episodes.theta
+    S, A = theta.shape
+    n, H = episodes.actions.shape
+    pi = softmax_policy(theta).ravel()
+    X = _score_sums(episodes.states[:, :H], episodes.actions, np.ones((n, H)), S, A, pi)
+    R = (episodes.rewards * episodes.gamma ** np.arange(H)).sum(axis=1)
+    design = np.hstack([X, np.ones((n, 1))])
+    coefficients = np.linalg.lstsq(design, R, rcond=None)[0]
+    w = coefficients[:-1].reshape(S, A)
+    # the minimum-norm solution of the design's null directions, the per-state constants,
+    # is attained by removing each state's mean (they are orthogonal to everything else)
+    return w - w.mean(axis=1, keepdims=True), float(coefficients[-1])
 
 
 def finite_difference_gradient(mdp, theta, h, *, start=None):

@@ -583,11 +583,17 @@ def lqr_margin(instance):
     lqr, K0 = instance["lqr"], instance["K0"]
     optimum = lqr.evaluate(lqr.optimal_gain())
     natural = lqr_descent(
-        lqr, K0, direction="natural", kl=LQR_KL, tol=LQR_TOL, max_iter=LQR_MAX_ITER
+        lqr, K0, direction="natural", kl=LQR_KL, tol=LQR_TOL, max_iter=LQR_MAX_ITER, throw=False
     )
     # vanilla only for the report: it can need 10^4 steps with many halvings each
     vanilla = lqr_descent(
-        lqr, K0, direction="vanilla", kl=LQR_KL, tol=LQR_TOL, max_iter=VANILLA_MAX_ITER
+        lqr,
+        K0,
+        direction="vanilla",
+        kl=LQR_KL,
+        tol=LQR_TOL,
+        max_iter=VANILLA_MAX_ITER,
+        throw=False,
     )
     n, m = lqr.n_states, lqr.n_controls
     parts = {}
@@ -818,6 +824,7 @@ def plateau_margin(instance):
             target=target,
             max_iter=PLATEAU_NATURAL_MAX_ITER,
             start=0,
+            throw=False,
         )
         if not natural.reached:  # natural's steps unbounded: the ratio counts as 0
             all_arrived = False
@@ -833,6 +840,7 @@ def plateau_margin(instance):
             target=target,
             max_iter=PLATEAU_CAP * n,
             start=0,
+            throw=False,
         )
         vanilla_reached += vanilla.reached
         stalled += vanilla.stalled
@@ -1196,6 +1204,106 @@ def power_figures(records, directory):
     return [path]
 
 
+ENAC_RUNS = 60
+ENAC_EPISODES = 200
+ENAC_GROWTH = 256
+ENAC_HORIZON = 10
+ENAC_LEVEL = 1e-3
+
+
+def sample_enac(rng, alpha=ENAC_LEVEL / 4):
+    """A small random model (every action available, 2-4 states, 2-3 actions, gamma in
+    {0.5, 0.8}), Gaussian logits, the seeds of the independent runs and the trial's level."""
+    mdp = random_mdp_with_every_action(
+        rng, min_states=2, max_states=4, min_actions=2, gammas=ESTIMATOR_DISCOUNTS
+    )
+    return {
+        "mdp": mdp,
+        "theta": rng.normal(size=(mdp.n_states, mdp.n_actions)),
+        "seeds": rng.integers(2**63, size=ENAC_RUNS).tolist(),
+        "alpha": alpha,
+    }
+
+
+def enac_margin(instance):
+    r"""Episodic natural actor-critic (Peters & Schaal 2008) is a consistent estimate of the
+    natural gradient of the path metric, :math:`G_H^+\nabla\eta_H`
+    (:func:`solvers.policy_gradient.path_natural_gradient`).
+
+    Parts: (i) the exact target two ways: the closed form against the pseudo-inverse of the
+    explicit path Fisher matrix :math:`G_H = \sum_{t<H}\sum_s d_t(s)F_s` applied to the
+    finite-horizon gradient, within :math:`100\,SA\,u\,\kappa(G_H)\lVert w\rVert_\infty`
+    (:math:`\kappa` over the non-zero spectrum), and :math:`G_Hw = \nabla\eta_H`; (ii) the
+    estimate's error falls toward zero: over ``ENAC_RUNS`` independent estimates at each
+    size, the median of :math:`\lVert\hat w_{256n} - w\rVert_\infty` over the median of
+    :math:`\lVert\hat w_n - w\rVert_\infty` (:math:`n = 200` episodes of :math:`H = 10`
+    steps) is below :math:`256^{-1/4}`, the geometric midpoint between a consistent
+    estimator's :math:`256^{-1/2}` and a biased one's 1, decided by distribution-free
+    confidence bounds of the two medians at the trial's level
+    (:func:`checks.references.convergence_toward_zero`, unpaired). A first version took the
+    median of each run's ratio of its two errors, with 20 runs and a growth of 64: 3 of 12
+    thorough trials failed on a true statement, the ratio of two independent errors being
+    heavy-tailed.
+    """
+    from checks.references import convergence_toward_zero
+    from solvers.learning import start_distribution
+    from solvers.policy_gradient import (
+        episodic_natural_actor_critic,
+        path_natural_gradient,
+        sample_episodes,
+    )
+
+    mdp, theta = instance["mdp"], instance["theta"]
+    S, A = theta.shape
+    H = ENAC_HORIZON
+    w, gradient = path_natural_gradient(mdp, theta, H)
+    pi = softmax_policy(theta)
+    P_pi = mdp.policy_matrix(pi).toarray()
+    d, G = start_distribution(mdp), np.zeros((S * A, S * A))
+    for _ in range(H):
+        for s in range(S):
+            G[s * A : (s + 1) * A, s * A : (s + 1) * A] += d[s] * (
+                np.diag(pi[s]) - np.outer(pi[s], pi[s])
+            )
+        d = d @ P_pi
+    spectrum = np.linalg.eigvalsh(G)
+    nonzero = spectrum[spectrum > 1e-12 * spectrum.max()]
+    kappa = nonzero.max() / nonzero.min()
+    scale = max(float(np.abs(w).max()), 1e-300)
+    tolerance = 100 * S * A * UNIT_ROUNDOFF * kappa * scale
+    pinv = (np.linalg.pinv(G, rcond=1e-12) @ gradient.ravel()).reshape(S, A)
+    residual = np.abs(G @ w.ravel() - gradient.ravel()).max()
+    parts = {
+        "closed_form_vs_pseudo_inverse": within(np.abs(pinv - w).max(), tolerance),
+        "fisher_equation": within(residual, 100 * S * A * UNIT_ROUNDOFF * spectrum.max() * scale),
+    }
+    first, last = [], []
+    for seed in instance["seeds"]:
+        rng = np.random.default_rng(seed)
+        for n, errors in ((ENAC_EPISODES, first), (ENAC_GROWTH * ENAC_EPISODES, last)):
+            estimate, _ = episodic_natural_actor_critic(sample_episodes(mdp, theta, rng, n, H))
+            errors.append(float(np.abs(estimate - w).max()))
+    statement, decision = convergence_toward_zero(
+        first, last, instance["alpha"], ENAC_GROWTH ** (-0.5), paired=False
+    )
+    parts["error_falls"] = statement
+    margin, parts = margin_parts(**parts)
+    return Outcome(
+        margin=margin,
+        quantities={
+            "S": S,
+            "A": A,
+            "median_first_error": float(np.median(first)),
+            "median_last_error": float(np.median(last)),
+            "natural_gradient_scale": scale,
+            "parts": parts,
+            **decision,
+        },
+        tolerance=decision["threshold"],
+        tolerance_note="order-statistic bound of the median error ratio; round-off of G^+",
+    )
+
+
 def natural_reparam_margin(instance):
     """:func:`reparam_margin` along the natural gradient."""
     return reparam_margin(instance, "natural")
@@ -1361,6 +1469,27 @@ CLAIMS = [
         ],
         tables=power_tables,
         figures=power_figures,
+    ),
+    Claim(
+        id="episodic-natural-actor-critic-consistent",
+        title="Episodic natural actor-critic estimates the natural gradient of the path metric",
+        statement=r"\arg\min_{w,b}\sum_i\Bigl(\Bigl(\sum_t\psi_{i,t}\Bigr)^\top w + b - "
+        r"R_i\Bigr)^2 \to G_H^{+}\nabla\eta_H",
+        source="Peters & Schaal 2008 (episodic natural actor-critic); the limit derived here",
+        hypotheses="finite MDP, every action available, tabular softmax policy, IID H-step "
+        "episodes from the start distribution",
+        expect="holds",
+        sample=sample_enac,
+        evaluate=enac_margin,
+        trials=budgets(1, 4, 12),
+        level=ENAC_LEVEL,
+        margin_units="smallest part: 1 - bound / threshold (the error ratio), 1 - error / "
+        "round-off bound (the exact target)",
+        report_columns=[
+            ("error at n", "median_first_error"),
+            ("error at 256n", "median_last_error"),
+            ("ratio bound", "ratio_upper_bound"),
+        ],
     ),
     Claim(
         id="compatible-features-give-natural-gradient",

@@ -241,3 +241,39 @@ def test_power_averages_every_rollout(monkeypatch, caught):
 
     _patched_power(monkeypatch, every)
     caught("power-improves-return")
+
+
+def _enac_with(monkeypatch, score_weights=None, discount_returns=True):
+    """Episodic natural actor-critic with a planted change: the scores weighted per step by
+    ``score_weights(gamma, H)`` instead of 1, or the returns not discounted."""
+    import solvers.policy_gradient as library
+
+    def planted(episodes):
+        theta = episodes.theta
+        S, A = theta.shape
+        n, H = episodes.actions.shape
+        pi = library.softmax_policy(theta).ravel()
+        weights = np.ones((n, H)) if score_weights is None else score_weights(episodes.gamma, H)
+        X = library._score_sums(
+            episodes.states[:, :H], episodes.actions, np.broadcast_to(weights, (n, H)), S, A, pi
+        )
+        discounts = episodes.gamma ** np.arange(H) if discount_returns else np.ones(H)
+        R = (episodes.rewards * discounts).sum(axis=1)
+        coefficients = np.linalg.lstsq(np.hstack([X, np.ones((n, 1))]), R, rcond=None)[0]
+        w = coefficients[:-1].reshape(S, A)
+        return w - w.mean(axis=1, keepdims=True), float(coefficients[-1])
+
+    monkeypatch.setattr(library, "episodic_natural_actor_critic", planted)
+
+
+def test_enac_with_discounted_scores(monkeypatch, caught):
+    """The scores summed with the discount, sum_t gamma^t psi_t: the regression then estimates
+    another metric's natural gradient."""
+    _enac_with(monkeypatch, score_weights=lambda gamma, H: gamma ** np.arange(H))
+    caught("episodic-natural-actor-critic-consistent")
+
+
+def test_enac_with_undiscounted_returns(monkeypatch, caught):
+    """The returns summed without the discount: the natural gradient of another objective."""
+    _enac_with(monkeypatch, discount_returns=False)
+    caught("episodic-natural-actor-critic-consistent")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from solvers.policy_gradient import (
+    AscentStatus,
     compatible_critic,
     finite_difference_gradient,
     fisher_matrix,
@@ -14,7 +15,7 @@ from solvers.policy_gradient import (
     policy_gradient,
     sample_episodes,
 )
-from theory.errors import InvalidArgumentError
+from theory.errors import InvalidArgumentError, SolverFailure
 from theory.examples import random_mdp
 
 
@@ -157,8 +158,15 @@ def test_softmax_ascent_keeps_its_budget_and_rises_on_the_plateau():
     assert natural.reached and not natural.stalled
     np.testing.assert_allclose(natural.kls, 5e-3, rtol=1e-9)
     assert natural.objectives[-1] >= target > natural.objectives[-2]
-    vanilla = softmax_ascent(mdp, theta0, direction="vanilla", kl=5e-3, target=target, start=0)
-    assert vanilla.stalled and not vanilla.reached
+    vanilla = softmax_ascent(
+        mdp, theta0, direction="vanilla", kl=5e-3, target=target, start=0, throw=False
+    )
+    assert vanilla.stalled and not vanilla.reached and not vanilla.success
+    with pytest.raises(SolverFailure, match="softmax_ascent: stalled before the target") as info:
+        softmax_ascent(mdp, theta0, direction="vanilla", kl=5e-3, target=target, start=0)
+    assert info.value.status is AscentStatus.STALLED
+    limited = softmax_ascent(mdp, theta0, target=target, kl=5e-3, max_iter=2, throw=False)
+    assert limited.status is AscentStatus.ITERATION_LIMIT and limited.iterations == 2
     assert softmax_policy(vanilla.theta)[0, 1] == 0.0
     assert vanilla.objectives[-1] < target
 
@@ -169,13 +177,13 @@ def test_softmax_ascent_refuses_bad_input():
 
     mdp, _ = plateau_pair(0.9)
     with pytest.raises(InvalidArgumentError, match="direction must be one of"):
-        softmax_ascent(mdp, np.zeros((2, 2)), direction="newton")
+        softmax_ascent(mdp, np.zeros((2, 2)), target=1.0, direction="newton")
     with pytest.raises(InvalidArgumentError, match="kl must be a positive number, got -1"):
-        softmax_ascent(mdp, np.zeros((2, 2)), kl=-1)
+        softmax_ascent(mdp, np.zeros((2, 2)), target=1.0, kl=-1)
     with pytest.raises(InvalidArgumentError, match="target must be a finite number"):
-        softmax_ascent(mdp, np.zeros((2, 2)), target=np.nan)
+        softmax_ascent(mdp, np.zeros((2, 2)), target=None)
     with pytest.raises(InvalidArgumentError, match="theta must be finite"):
-        softmax_ascent(mdp, np.array([[0.0, np.inf], [0.0, 0.0]]))
+        softmax_ascent(mdp, np.array([[0.0, np.inf], [0.0, 0.0]]), target=1.0)
 
 
 def test_plateau_pair_closed_form_is_the_optimum():
@@ -185,3 +193,32 @@ def test_plateau_pair_closed_form_is_the_optimum():
     for gamma, r_far in ((0.9, 3.0), (0.9, 0.5), (0.8, 1.1), (0.95, 2.0)):
         mdp, V_star = plateau_pair(gamma, r_far)
         np.testing.assert_allclose(optimal_solution(mdp).V, V_star, rtol=1e-12)
+
+
+def test_path_natural_gradient_solves_the_path_fisher_system():
+    """G_H w = grad eta_H with G_H built from the per-step state distributions, w orthogonal
+    to each state's constant direction; eNAC on 200000 episodes lands within 0.01 of it."""
+    from solvers.policy_gradient import (
+        episodic_natural_actor_critic,
+        finite_horizon_gradient,
+        path_natural_gradient,
+        softmax_policy,
+    )
+
+    mdp, rng = _model(7, S=4, A=3)
+    theta = rng.normal(size=(4, 3))
+    H = 6
+    w, gradient = path_natural_gradient(mdp, theta, H)
+    np.testing.assert_allclose(gradient, finite_horizon_gradient(mdp, theta, H)[0])
+    pi, d = softmax_policy(theta), np.full(4, 0.25)
+    P = mdp.policy_matrix(pi).toarray()
+    G = np.zeros((12, 12))
+    for _ in range(H):
+        for s in range(4):
+            block = np.diag(pi[s]) - np.outer(pi[s], pi[s])
+            G[3 * s : 3 * s + 3, 3 * s : 3 * s + 3] += d[s] * block
+        d = d @ P
+    np.testing.assert_allclose(G @ w.ravel(), gradient.ravel(), atol=1e-12)
+    np.testing.assert_allclose(w.sum(axis=1), 0, atol=1e-12)
+    estimate, _ = episodic_natural_actor_critic(sample_episodes(mdp, theta, rng, 200_000, H))
+    assert np.abs(estimate - w).max() < 0.01
