@@ -74,9 +74,11 @@ __all__ = [
     "AscentStatus",
     "Episodes",
     "LQRDescent",
+    "LQREpisodes",
     "PolicyGradient",
     "SoftmaxAscent",
     "compatible_critic",
+    "discounted_returns",
     "episodic_natural_actor_critic",
     "finite_difference_gradient",
     "finite_horizon_gradient",
@@ -85,10 +87,13 @@ __all__ = [
     "lqr_descent",
     "natural_gradient",
     "optimal_baseline",
+    "path_scores",
     "path_natural_gradient",
     "policy_kl",
     "policy_gradient",
     "sample_episodes",
+    "sample_fisher_matrix",
+    "sample_lqr_episodes",
     "softmax_ascent",
     "softmax_policy",
 ]
@@ -540,29 +545,56 @@ def path_natural_gradient(mdp, theta, horizon, *, start=None):
     return np.where(reached[:, None], w, 0.0), gradient
 
 
-def episodic_natural_actor_critic(episodes):
-    r"""Episodic natural actor-critic (Peters & Schaal 2008): the least-squares regression of
-    each episode's discounted return :math:`R_i = \sum_t\gamma^tr_t` on :math:`[\sum_t
-    \psi_t, 1]`. Returns ``(w, baseline)``: ``w`` of shape ``(S, A)``, the minimum-norm
-    coefficients of the score sums (their null directions, a constant per state, are not
-    identified by the data), and the intercept.
-
-    In the population the coefficients are :math:`\operatorname{Cov}(X)^{+}
-    \operatorname{Cov}(X, R)` with :math:`X = \sum_t\psi_t`: :math:`E[X] = 0`, so
-    :math:`\operatorname{Cov}(X) = E[XX^\top] = G_H` (the cross terms of different steps
-    vanish) and :math:`\operatorname{Cov}(X, R) = E[XR] = \nabla\eta_H` (REINFORCE) — the
-    path natural gradient of :func:`path_natural_gradient`; the estimate is consistent."""
+def path_scores(episodes):
+    r"""Each episode's score :math:`\sum_t\nabla\log\pi(a_t\mid s_t)`, shape ``(n, d)``
+    (``d = S A`` for :class:`Episodes`, ``m n`` for :class:`LQREpisodes`): the score of the
+    whole path, the dynamics dropping out."""
+    if isinstance(episodes, LQREpisodes):
+        return _lqr_scores(episodes).sum(axis=1)
     theta = episodes.theta
     S, A = theta.shape
     n, H = episodes.actions.shape
     pi = softmax_policy(theta).ravel()
-    X = _score_sums(episodes.states[:, :H], episodes.actions, np.ones((n, H)), S, A, pi)
-    R = (episodes.rewards * episodes.gamma ** np.arange(H)).sum(axis=1)
-    design = np.hstack([X, np.ones((n, 1))])
+    return _score_sums(episodes.states[:, :H], episodes.actions, np.ones((n, H)), S, A, pi)
+
+
+def discounted_returns(episodes):
+    r"""Each episode's :math:`\sum_t\gamma^tr_t` (costs for :class:`LQREpisodes`)."""
+    values = episodes.costs if isinstance(episodes, LQREpisodes) else episodes.rewards
+    return (values * episodes.gamma ** np.arange(values.shape[1])).sum(axis=1)
+
+
+def sample_fisher_matrix(episodes):
+    r"""The sample path Fisher matrix :math:`\frac1n\sum_iX_iX_i^\top` of the episodes'
+    :func:`path_scores`, shape ``(d, d)``: unbiased for :math:`G_H` (the path Fisher matrix
+    of :func:`path_natural_gradient` and of :meth:`theory.lqr.LQR.finite_horizon`)."""
+    X = path_scores(episodes)
+    return X.T @ X / X.shape[0]
+
+
+def episodic_natural_actor_critic(episodes):
+    r"""Episodic natural actor-critic (Peters & Schaal 2008): the least-squares regression of
+    each episode's discounted return :math:`R_i` (:func:`discounted_returns`) on
+    :math:`[X_i, 1]`, :math:`X_i` its :func:`path_scores`. Returns ``(w, baseline)``: ``w`` of
+    the parameters' shape (the logits' ``(S, A)``, or the gain's), and the intercept. For a
+    softmax the score sums have a null direction per state (a constant added to its logits),
+    which the data cannot identify: ``w`` is the minimum-norm solution, orthogonal to them.
+
+    In the population the coefficients are :math:`\operatorname{Cov}(X)^{+}
+    \operatorname{Cov}(X, R)`: :math:`E[X] = 0`, so :math:`\operatorname{Cov}(X) = E[XX^\top]
+    = G_H` (the cross terms of different steps vanish) and :math:`\operatorname{Cov}(X, R) =
+    E[XR] = \nabla\eta_H` (REINFORCE) — the path natural gradient
+    (:func:`path_natural_gradient`; :meth:`theory.lqr.LQR.finite_horizon` for an LQR, where
+    the returns are costs); the estimate is consistent."""
+    X = path_scores(episodes)
+    R = discounted_returns(episodes)
+    design = np.hstack([X, np.ones((X.shape[0], 1))])
     coefficients = np.linalg.lstsq(design, R, rcond=None)[0]
-    w = coefficients[:-1].reshape(S, A)
-    # the minimum-norm solution of the design's null directions, the per-state constants,
-    # is attained by removing each state's mean (they are orthogonal to everything else)
+    if isinstance(episodes, LQREpisodes):
+        return coefficients[:-1].reshape(episodes.K.shape), float(coefficients[-1])
+    w = coefficients[:-1].reshape(episodes.theta.shape)
+    # lstsq's minimum-norm solution is already orthogonal to the per-state constants; removing
+    # each state's mean only clears the round-off along them
     return w - w.mean(axis=1, keepdims=True), float(coefficients[-1])
 
 
@@ -629,7 +661,10 @@ ESTIMATORS = ("reinforce", "gpomdp")
 
 def likelihood_ratio_gradient(episodes, *, estimator="gpomdp", baseline=None):
     r"""Per-episode likelihood-ratio gradient estimates of :math:`\eta_H`, shape
-    ``(n, S * A)`` (their mean estimates the gradient; module docstring).
+    ``(n, S * A)`` (their mean estimates the gradient; module docstring). On
+    :class:`LQREpisodes` the same estimators of the truncated discounted *cost*'s gradient
+    :math:`\nabla_KJ_H`, shape ``(n, m * n)`` (the gain flattened row by row), with the score
+    :math:`-\varepsilon_tx_t^\top/\sigma`.
 
     ``baseline``: ``None``, a number, or an array of ``S * A`` numbers (one per component),
     chosen independently of these episodes for the estimate to stay unbiased.
@@ -640,6 +675,8 @@ def likelihood_ratio_gradient(episodes, *, estimator="gpomdp", baseline=None):
     """
     if estimator not in ESTIMATORS:
         raise InvalidArgumentError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    if isinstance(episodes, LQREpisodes):
+        return _lqr_likelihood_ratio(episodes, estimator, baseline)
     theta = episodes.theta
     S, A = theta.shape
     pi = softmax_policy(theta).ravel()
@@ -693,3 +730,67 @@ def _score_sums(states, actions, weights, S, A, pi):
     per_state = np.zeros((n, S))
     np.add.at(per_state, (rows, states.ravel()), weights.ravel())
     return pair - np.repeat(per_state, A, axis=1) * pi
+
+
+@dataclass(frozen=True)
+class LQREpisodes:
+    """Episodes of a linear-Gaussian policy on an LQR, all of ``horizon`` steps: ``states``
+    ``(n, H, n_states)`` (the state at each step), ``noises`` ``(n, H, n_controls)`` (the
+    policy's :math:`\\varepsilon_t`, so :math:`u_t = -Kx_t + \\sigma\\varepsilon_t`),
+    ``costs`` ``(n, H)``, the gain ``K``, ``sigma`` and ``gamma``."""
+
+    states: np.ndarray
+    noises: np.ndarray
+    costs: np.ndarray
+    K: np.ndarray
+    sigma: float
+    gamma: float
+
+
+def sample_lqr_episodes(lqr, K, rng, n_episodes, horizon):
+    """``n_episodes`` episodes of ``horizon`` steps of :math:`u = -Kx + \\sigma\\varepsilon`
+    on ``lqr`` from :math:`x_0 \\sim N(0, \\Sigma_0)`, with process noise :math:`N(0, W)`,
+    all advanced together."""
+    K = lqr.check_gain(K)
+    check_rng(rng)
+    n, H = integer(n_episodes, "n_episodes"), integer(horizon, "horizon")
+    nx, m = lqr.n_states, lqr.n_controls
+    start = _gaussian_factor(lqr.initial_covariance)
+    process = _gaussian_factor(lqr.noise_covariance)
+    states = np.empty((n, H, nx))
+    noises = rng.standard_normal((n, H, m))
+    costs = np.empty((n, H))
+    x = rng.standard_normal((n, nx)) @ start.T
+    for t in range(H):
+        u = -x @ K.T + lqr.sigma * noises[:, t]
+        states[:, t] = x
+        costs[:, t] = ((x @ lqr.Q) * x).sum(axis=1) + ((u @ lqr.R) * u).sum(axis=1)
+        x = x @ lqr.A.T + u @ lqr.B.T + rng.standard_normal((n, nx)) @ process.T
+    return LQREpisodes(states, noises, costs, K, lqr.sigma, lqr.gamma)
+
+
+def _gaussian_factor(covariance):
+    """A matrix :math:`L` with :math:`LL^\\top` = ``covariance`` (positive semidefinite: from
+    its eigendecomposition, negative round-off clipped)."""
+    values, vectors = np.linalg.eigh(covariance)
+    return vectors * np.sqrt(np.clip(values, 0.0, None))
+
+
+def _lqr_scores(episodes):
+    """The per-step scores :math:`\\nabla_K\\log\\pi(u_t\\mid x_t) = -\\varepsilon_tx_t^\\top
+    /\\sigma`, flattened row by row: shape ``(n, H, m n)``."""
+    scores = episodes.noises[..., :, None] * episodes.states[..., None, :]
+    return scores.reshape(*scores.shape[:2], -1) / -episodes.sigma
+
+
+def _lqr_likelihood_ratio(episodes, estimator, baseline):
+    """:func:`likelihood_ratio_gradient` on :class:`LQREpisodes` (costs in place of rewards)."""
+    scores = _lqr_scores(episodes)
+    n, H, d = scores.shape
+    discounts = episodes.gamma ** np.arange(H)
+    b = np.zeros(d) if baseline is None else np.broadcast_to(np.asarray(baseline, float), (d,))
+    discounted = episodes.costs * discounts
+    if estimator == "reinforce":
+        return scores.sum(axis=1) * (discounted.sum(axis=1)[:, None] - b)
+    to_go = np.cumsum(discounted[:, ::-1], axis=1)[:, ::-1]
+    return (scores * to_go[..., None]).sum(axis=1) - (scores * discounts[:, None]).sum(axis=1) * b

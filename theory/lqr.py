@@ -40,9 +40,9 @@ import numpy as np
 import scipy.linalg
 
 from theory.errors import InvalidArgumentError, InvalidModelError
-from theory.validation import real_array
+from theory.validation import integer, real_array
 
-__all__ = ["LQR", "LQRPolicyValue"]
+__all__ = ["LQR", "LQRFiniteHorizon", "LQRPolicyValue"]
 
 
 def _square(M, name, n=None):
@@ -235,3 +235,83 @@ class LQR:
             * np.trace(delta @ value.state_covariance @ delta.T)
             / (2 * self.sigma**2)
         )
+
+    def finite_horizon(self, K, horizon):
+        r""":class:`LQRFiniteHorizon` of the gain ``K`` over the first ``horizon`` steps (any
+        gain: a finite horizon needs no stability).
+
+        With :math:`\Sigma_0` the initial covariance, :math:`\Sigma_{t+1} = A_K\Sigma_tA_K^\top +
+        N` (the undiscounted state covariances) and :math:`M = Q + K^\top RK`:
+
+        * cost :math:`J_H = \sum_{t<H}\gamma^t(\operatorname{tr}(M\Sigma_t) +
+          \sigma^2\operatorname{tr}R)`;
+        * gradient (the policy-gradient theorem over a finite horizon): with the value matrices
+          of :math:`k` remaining steps :math:`P_0 = 0`, :math:`P_k = M +
+          \gamma A_K^\top P_{k-1}A_K`, :math:`\nabla_KJ_H = \sum_{t<H}\gamma^t\,2E_{H-t}
+          \Sigma_t`, :math:`E_k = (R + \gamma B^\top P_{k-1}B)K - \gamma B^\top P_{k-1}A`;
+        * path Fisher matrix: the score of a path is the sum of the steps' scores
+          :math:`-\varepsilon_tx_t^\top/\sigma`, whose cross terms vanish, so :math:`G_H =
+          (I_m\otimes\sum_{t<H}\Sigma_t)/\sigma^2` and its natural gradient is
+          :math:`G_H^{-1}\nabla_KJ_H = \sigma^2\nabla_KJ_H(\sum_{t<H}\Sigma_t)^{-1}`.
+
+        Only sums and products: the same code runs on a complex gain, which the tests use for
+        complex-step derivatives.
+        """
+        H = integer(horizon, "horizon")
+        K = np.asarray(K)
+        if K.shape != (self.n_controls, self.n_states) or not np.isfinite(K).all():
+            raise InvalidArgumentError(
+                f"K must be a finite ({self.n_controls}, {self.n_states}) gain, got shape "
+                f"{K.shape}"
+            )
+        g, A, B, R = self.gamma, self.A, self.B, self.R
+        closed = A - B @ K
+        M = self.Q + K.T @ R @ K
+        N = self.step_noise()
+        covariances = [self.initial_covariance.astype(K.dtype)]
+        for _ in range(H - 1):
+            covariances.append(closed @ covariances[-1] @ closed.T + N)
+        values = [np.zeros_like(M)]
+        for _ in range(H):
+            values.append(M + g * closed.T @ values[-1] @ closed)
+        cost = sum(
+            g**t * (np.trace(M @ Sigma) + self.sigma**2 * np.trace(R))
+            for t, Sigma in enumerate(covariances)
+        )
+        gradient = np.zeros_like(K, dtype=np.result_type(K, float))
+        for t, Sigma in enumerate(covariances):
+            P = values[H - t - 1]
+            E = (R + g * B.T @ P @ B) @ K - g * B.T @ P @ A
+            gradient = gradient + g**t * 2 * E @ Sigma
+        visits = sum(covariances)
+        natural = self.sigma**2 * np.linalg.solve(visits.T, gradient.T).T
+        return LQRFiniteHorizon(
+            K=K, horizon=H, cost=cost, gradient=gradient, visits=visits, natural_gradient=natural
+        )
+
+
+@dataclass(frozen=True)
+class LQRFiniteHorizon:
+    """The exact ``horizon``-step quantities of one gain (:meth:`LQR.finite_horizon`).
+
+    Attributes
+    ----------
+    K : ndarray (m, n)
+    horizon : int
+    cost : float
+        :math:`J_H`.
+    gradient : ndarray (m, n)
+        :math:`\\nabla_KJ_H`.
+    visits : ndarray (n, n)
+        :math:`\\sum_{t<H}\\Sigma_t`, so that the path Fisher matrix is
+        :math:`(I_m\\otimes` ``visits`` :math:`)/\\sigma^2`.
+    natural_gradient : ndarray (m, n)
+        :math:`G_H^{-1}\\nabla_KJ_H`.
+    """
+
+    K: np.ndarray
+    horizon: int
+    cost: float
+    gradient: np.ndarray
+    visits: np.ndarray
+    natural_gradient: np.ndarray

@@ -1304,6 +1304,110 @@ def enac_margin(instance):
     )
 
 
+LQR_SAMPLE_RUNS = 60
+LQR_SAMPLE_EPISODES = 200
+LQR_SAMPLE_GROWTH = 256
+LQR_SAMPLE_HORIZON = 20
+LQR_SAMPLE_LEVEL = 1e-3
+
+
+def sample_lqr_estimation(rng, alpha=LQR_SAMPLE_LEVEL / 12):
+    """An LQR and a start gain as for ``natural-gradient-lqr``, the seeds of the independent
+    runs, and the trial's level."""
+    instance = sample_lqr(rng)
+    instance.update(seeds=rng.integers(2**63, size=LQR_SAMPLE_RUNS).tolist(), alpha=alpha)
+    return instance
+
+
+def lqr_estimation_margin(instance):
+    r"""On a discounted LQR with a linear-Gaussian policy, the exact :math:`H`-step quantities
+    (:meth:`theory.lqr.LQR.finite_horizon`) are right, and the sampled estimators converge to
+    them: GPOMDP's mean to :math:`\nabla_KJ_H`, episodic natural actor-critic to
+    :math:`G_H^{-1}\nabla_KJ_H` (Peters & Schaal 2008's check on an LQR, whose quantities are
+    in closed form).
+
+    Parts. (i) The gradient against complex-step derivatives of :math:`J_H` (the same
+    recursion on :math:`K + ihe_k`, :math:`h = 10^{-30}`: no subtraction, so no cancellation;
+    its truncation :math:`O(h^2)` is nil), within :math:`100H(n + m)u(\lVert\nabla J_H
+    \rVert_\infty + J_H)` (a round-off model: sums of :math:`H` products of matrices of size
+    :math:`n + m`, each entry carrying a few ulps of the largest magnitudes involved). (ii) The
+    finite and the discounted closed forms agree: :math:`J(K) - J_H(K) = \gamma^H(
+    \operatorname{tr}(P_K\Sigma_H) + (\sigma^2\operatorname{tr}R + \gamma
+    \operatorname{tr}(P_KN))/(1-\gamma))` (the value of the state reached at step
+    :math:`H`), within :math:`100H(n + m)u\,J(K)` plus the Stein-conditioning term of
+    ``natural-gradient-lqr``'s tolerance. (iii, iv) The errors
+    :math:`\lVert\hat g - \nabla_KJ_H\rVert_\infty` of GPOMDP's mean and
+    :math:`\lVert\hat w - G_H^{-1}\nabla_KJ_H\rVert_\infty` of eNAC fall toward zero: over
+    ``LQR_SAMPLE_RUNS`` independent estimates at :math:`n = 200` and at :math:`256n`
+    episodes of :math:`H = 20` steps, the ratio of the median errors is below
+    :math:`256^{-1/4}` (with a growth of 64 instead, one of four true instances failed, by 6 %:
+    too little power), decided by order-statistic bounds of the medians at half the trial's
+    level each (:func:`checks.references.convergence_toward_zero`, unpaired).
+    """
+    from checks.references import convergence_toward_zero
+    from solvers.policy_gradient import (
+        episodic_natural_actor_critic,
+        likelihood_ratio_gradient,
+        sample_lqr_episodes,
+    )
+
+    lqr, K = instance["lqr"], instance["K0"]
+    H = LQR_SAMPLE_HORIZON
+    n, m = lqr.n_states, lqr.n_controls
+    exact = lqr.finite_horizon(K, H)
+    step = 1e-30
+    complex_step = np.zeros_like(K)
+    for index in np.ndindex(K.shape):
+        perturbed = K.astype(complex)
+        perturbed[index] += 1j * step
+        complex_step[index] = lqr.finite_horizon(perturbed, H).cost.imag / step
+    scale = float(np.abs(exact.gradient).max()) + float(exact.cost)
+    parts = {
+        "gradient_vs_complex_step": within(
+            np.abs(complex_step - exact.gradient).max(),
+            100 * H * (n + m) * UNIT_ROUNDOFF * scale,
+        )
+    }
+    value = lqr.evaluate(K)
+    state_H = lqr.finite_horizon(K, H + 1).visits - exact.visits
+    noise = lqr.step_noise()
+    tail = lqr.gamma**H * (
+        np.trace(value.P @ state_H)
+        + (lqr.sigma**2 * np.trace(lqr.R) + lqr.gamma * np.trace(value.P @ noise)) / (1 - lqr.gamma)
+    )
+    conditioning = _stein_conditioning(lqr, K)
+    parts["finite_meets_discounted"] = within(
+        abs(value.cost - exact.cost - tail),
+        100 * H * (n + m) * UNIT_ROUNDOFF * value.cost * (1 + conditioning),
+    )
+    errors = {"gpomdp": ([], []), "enac": ([], [])}
+    for seed in instance["seeds"]:
+        rng = np.random.default_rng(seed)
+        sizes = (LQR_SAMPLE_EPISODES, LQR_SAMPLE_GROWTH * LQR_SAMPLE_EPISODES)
+        for column, size in enumerate(sizes):
+            episodes = sample_lqr_episodes(lqr, K, rng, size, H)
+            mean = likelihood_ratio_gradient(episodes).mean(axis=0).reshape(K.shape)
+            errors["gpomdp"][column].append(float(np.abs(mean - exact.gradient).max()))
+            w, _ = episodic_natural_actor_critic(episodes)
+            errors["enac"][column].append(float(np.abs(w - exact.natural_gradient).max()))
+    quantities = {"n": n, "m": m, "gamma": lqr.gamma, "sigma": lqr.sigma}
+    for name, (first, last) in errors.items():
+        statement, decision = convergence_toward_zero(
+            first, last, instance["alpha"] / 2, LQR_SAMPLE_GROWTH ** (-0.5), paired=False
+        )
+        parts[f"{name}_error_falls"] = statement
+        quantities[f"{name}_median_ratio"] = decision["median_ratio"]
+        quantities[f"{name}_ratio_upper_bound"] = decision["ratio_upper_bound"]
+    margin, parts = margin_parts(**parts)
+    quantities["parts"] = parts
+    return Outcome(
+        margin=margin,
+        quantities=quantities,
+        tolerance=LQR_SAMPLE_GROWTH ** (-0.25),
+        tolerance_note="order-statistic bounds of the median error ratios; round-off models",
+    )
+
+
 def natural_reparam_margin(instance):
     """:func:`reparam_margin` along the natural gradient."""
     return reparam_margin(instance, "natural")
@@ -1489,6 +1593,28 @@ CLAIMS = [
             ("error at n", "median_first_error"),
             ("error at 256n", "median_last_error"),
             ("ratio bound", "ratio_upper_bound"),
+        ],
+    ),
+    Claim(
+        id="lqr-sampled-gradients-consistent",
+        title="On an LQR, GPOMDP and episodic natural actor-critic converge to the closed-form "
+        "gradient and natural gradient",
+        statement=r"\frac1N\sum_i\hat g_i \to \nabla_KJ_H,\ \hat w_{eNAC} \to "
+        r"G_H^{-1}\nabla_KJ_H",
+        source="Peters & Schaal 2008 (episodic natural actor-critic); Williams 1992; the "
+        "closed forms derived here",
+        hypotheses="discounted LQR, linear-Gaussian policy u = -Kx + sigma eps, IID H-step "
+        "episodes from x_0 ~ N(0, Sigma_0)",
+        expect="holds",
+        sample=sample_lqr_estimation,
+        evaluate=lqr_estimation_margin,
+        trials=budgets(1, 4, 12),
+        level=LQR_SAMPLE_LEVEL,
+        margin_units="smallest part: 1 - bound / threshold (error ratios), 1 - error / "
+        "round-off bound (the closed forms)",
+        report_columns=[
+            ("GPOMDP ratio", "gpomdp_median_ratio"),
+            ("eNAC ratio", "enac_median_ratio"),
         ],
     ),
     Claim(

@@ -277,3 +277,43 @@ def test_enac_with_undiscounted_returns(monkeypatch, caught):
     """The returns summed without the discount: the natural gradient of another objective."""
     _enac_with(monkeypatch, discount_returns=False)
     caught("episodic-natural-actor-critic-consistent")
+
+
+def test_lqr_score_without_the_noise_scale(monkeypatch, caught):
+    """The score -eps x^T without its 1/sigma: every likelihood-ratio estimate is scaled by
+    sigma (a bug invisible at sigma = 1)."""
+    import solvers.policy_gradient as library
+
+    monkeypatch.setattr(
+        library,
+        "_lqr_scores",
+        lambda episodes: (
+            -(episodes.noises[..., :, None] * episodes.states[..., None, :]).reshape(
+                *episodes.noises.shape[:2], -1
+            )
+        ),
+    )
+    caught("lqr-sampled-gradients-consistent")
+
+
+def test_lqr_finite_horizon_gradient_of_the_undiscounted_cost(monkeypatch, caught):
+    """The exact gradient computed with the discount dropped (gamma = 1 in the recursion),
+    the cost and the path Fisher matrix left right."""
+    from theory.lqr import LQR
+
+    original = LQR.finite_horizon
+
+    def undiscounted_lookahead(self, K, horizon):
+        exact = original(self, K, horizon)
+        if np.iscomplexobj(K):  # the complex-step reference stays right
+            return exact
+        saved = self.gamma
+        try:
+            self.gamma = 1.0 - 1e-12
+            wrong = original(self, K, horizon)
+        finally:
+            self.gamma = saved
+        return type(exact)(**{**exact.__dict__, "gradient": wrong.gradient})
+
+    monkeypatch.setattr(LQR, "finite_horizon", undiscounted_lookahead)
+    caught("lqr-sampled-gradients-consistent")

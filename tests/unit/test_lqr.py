@@ -89,3 +89,44 @@ def test_bad_input_is_named():
     lqr = LQR([[1.0]], [[1.0]], [[1.0]], [[1.0]], gamma=0.9, sigma=0.1)
     with pytest.raises(InvalidArgumentError, match=r"K must be a finite \(1, 1\) gain"):
         lqr.evaluate([[1.0, 2.0]])
+
+
+def test_finite_horizon_quantities():
+    """The H-step gradient equals complex-step derivatives of J_H; a long horizon tends to the
+    discounted closed forms; sampled episodes reproduce J_H, and their sample path Fisher
+    matrix and eNAC estimate approach G_H and G_H^{-1} grad J_H."""
+    from solvers.policy_gradient import (
+        discounted_returns,
+        episodic_natural_actor_critic,
+        sample_fisher_matrix,
+        sample_lqr_episodes,
+    )
+
+    rng = np.random.default_rng(4)
+    lqr = LQR(
+        0.6 * rng.normal(size=(2, 2)),
+        rng.normal(size=(2, 1)),
+        np.eye(2),
+        np.eye(1),
+        gamma=0.8,
+        sigma=0.5,
+        noise_covariance=0.1 * np.eye(2),
+    )
+    K = lqr.optimal_gain() + 0.1
+    exact = lqr.finite_horizon(K, 15)
+    for index in np.ndindex(K.shape):
+        step = np.zeros(K.shape, dtype=complex)
+        step[index] = 1e-30j
+        derivative = lqr.finite_horizon(K + step, 15).cost.imag / 1e-30
+        assert derivative == pytest.approx(exact.gradient[index], rel=1e-13)
+    long = lqr.finite_horizon(K, 400)
+    assert long.cost == pytest.approx(lqr.cost(K), rel=1e-12)
+    np.testing.assert_allclose(long.gradient, lqr.evaluate(K).gradient, rtol=1e-10)
+    episodes = sample_lqr_episodes(lqr, K, rng, 200_000, 15)
+    returns = discounted_returns(episodes)
+    assert abs(returns.mean() - exact.cost) < 5 * returns.std() / np.sqrt(len(returns))
+    G = np.kron(np.eye(1), exact.visits) / lqr.sigma**2
+    # entries of about 50 with a standard error of about 0.16 at this sample size
+    np.testing.assert_allclose(sample_fisher_matrix(episodes), G, atol=0.02 * np.abs(G).max())
+    w, _ = episodic_natural_actor_critic(episodes)
+    np.testing.assert_allclose(w, exact.natural_gradient, atol=0.05 * np.abs(w).max())
