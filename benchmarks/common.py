@@ -1,9 +1,22 @@
-"""What the benchmark scripts share: a bare highspy solve, the way its users call it."""
+"""What the benchmark scripts share: the best of repeated timings, and a bare highspy solve,
+the way its users call it."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.sparse as sp
+
+
+def best_of(repeats, run):
+    """The shortest of ``repeats`` wall-clock timings of ``run()``, and its last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = run()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
 
 
 def bare_highs(c, A_ub, b_ub, lower, upper, options=None):

@@ -42,6 +42,25 @@ into per-episode gradient estimates of the truncated objective
 :math:`\sum_t\psi_t(\sum_{t'\ge t}\gamma^{t'}r_{t'} - \gamma^t b)`, with a baseline :math:`b`
 (a number, per component, or none).
 
+Episodic natural actor-critic and the path metric
+-------------------------------------------------
+The score of an :math:`H`-step path is the sum of its steps' scores (the dynamics drop out);
+its covariance is the path Fisher matrix :math:`G_H = \sum_{t<H}\sum_s d_t(s)F_s`, the state
+distributions undiscounted. :func:`episodic_natural_actor_critic` regresses the discounted
+returns on the path scores and a constant (Peters & Schaal 2008); its population value is
+:math:`G_H^+\nabla\eta_H`, :func:`path_natural_gradient` in closed form, which weights the
+states by :math:`\sum_{t<H}d_t` and not, as Kakade's metric does, by the discounted occupancy.
+:func:`sample_fisher_matrix` estimates :math:`G_H`. The same three functions take
+:class:`LQREpisodes` (:func:`sample_lqr_episodes`), whose closed forms are
+:meth:`theory.lqr.LQR.finite_horizon`'s.
+
+Ascent with a KL budget
+-----------------------
+:func:`softmax_ascent` ascends :math:`\eta` along the natural or the vanilla gradient, each
+step of the same exact average KL divergence between successive policies (the root of a convex
+increasing function of the step length); :func:`lqr_descent` does the same on an LQR. Both
+report an :class:`AscentStatus`.
+
 LQR descent
 -----------
 :func:`lqr_descent` descends the cost of a linear-Gaussian policy on a

@@ -602,32 +602,21 @@ def river_figures(records, directory):
 def _log_plot(records, directory, filename, series, key, xlabel, ylabel, log_x=False):
     """One panel: each series' ``key.format(name)`` against the first record's lengths (the
     series named ``budget`` dashed)."""
-    import os
+    from checks.figures import first_quantities, line_figure
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    records = [r for r in records if r.get("outcome")]
-    if not records:
+    q = first_quantities(records)
+    if not q:
         return []
-    q = records[0]["outcome"]["quantities"]
-    fig, ax = plt.subplots(figsize=(3.6, 2.8))
-    for name, label in series:
-        style = {"ls": "--", "color": "grey"} if name == "budget" else {"marker": "o"}
-        ax.plot(q["lengths"], q[key.format(name)], lw=1.2, label=label, **style)
-    ax.set_yscale("log")
-    if log_x:
-        ax.set_xscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = os.path.join(directory, filename)
-    fig.savefig(path)
-    plt.close(fig)
-    return [path]
+    lines = [
+        (
+            q["lengths"],
+            q[key.format(name)],
+            label,
+            {"ls": "--", "color": "grey"} if name == "budget" else {"marker": "o"},
+        )
+        for name, label in series
+    ]
+    return line_figure(directory, filename, lines, xlabel, ylabel, log_x=log_x, log_y=True)
 
 
 LOCK_LENGTHS = (5, 10, 15, 20)

@@ -1,6 +1,7 @@
 r"""Claims on policy gradients: the three estimators of a tabular softmax policy's gradient,
-baselines, Kakade's two theorems on the natural policy gradient, and natural-gradient descent on
-a discounted LQR.
+baselines, Kakade's two theorems on the natural policy gradient, his plateau, the (non-)
+invariance of a step under reparameterization, natural-gradient descent on a discounted LQR,
+episodic natural actor-critic (tabular and on an LQR), and PoWER on a movement primitive.
 
 What was checked against the sources: Kakade 2001's abstract (the natural gradient "is moving
 toward choosing a greedy optimal action rather than just a better action", the actions of
@@ -13,7 +14,16 @@ theorem (Sutton et al. 2000) gives the exact gradient they rest on; the estimato
 baselines' statements (Williams 1992; Peters & Schaal 2008) are identities checked exactly (by
 enumerating every path) or within derived bounds; the LQR's closed forms and its
 cost-difference identity are derived in :mod:`theory.lqr` and here, in the form of Fazel, Ge,
-Kakade & Mesbahi 2018 (whose text was not read either).
+Kakade & Mesbahi 2018 (whose text was not read either). Kakade's plateau experiment is marked
+unverified in our notes and its model was not read: the plateau model and the statement (a
+median ratio over a stated family of starts) are this project's. For PoWER, the abstracts of
+Kober & Peters (NIPS 2008, and the Machine Learning version, 2011: an "EM-inspired algorithm"
+that "out-performs" episodic REINFORCE, vanilla policy gradients, episodic natural actor-critic
+and reward-weighted regression on motor primitives) were read through the search tool; the
+update rule, the task and the settings follow the public description of Kober's sample code,
+whose code was not used; the DMP follows Ijspeert et al. 2013 (abstract read). Episodic
+natural actor-critic's limit, :math:`G_H^{-1}\nabla\eta_H`, is derived here and in
+:mod:`solvers.policy_gradient`.
 """
 
 from __future__ import annotations
@@ -684,35 +694,21 @@ def _curve(values):
 def _curves_figure(records, directory, filename, xlabel, ylabel, *, log_y=False):
     """The learning curves stored as ``quantities["curves"]`` by the first trial of the run:
     natural (solid) and vanilla (dashed) against the iteration (log scale: iteration + 1)."""
-    import os
+    from checks.figures import first_quantities, line_figure
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    records = [r for r in records if r.get("outcome")]
-    curves = records[0]["outcome"]["quantities"].get("curves") if records else None
+    q = first_quantities(records)
+    curves = q.get("curves") if q else None
     if not curves:
         return []
-    fig, ax = plt.subplots(figsize=(3.6, 2.8))
+    lines = []
     for name, style in (("natural", "-"), ("vanilla", "--")):
         curve = curves[name]
         label = name
         if curves.get(f"{name}_stalled"):
             label = f"{name} (stalled at step {curve['iteration'][-1]})"
-        ax.plot(np.asarray(curve["iteration"]) + 1, curve["value"], style, lw=1.2, label=label)
-    ax.set_xscale("log")
-    if log_y:
-        ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = os.path.join(directory, filename)
-    fig.savefig(path)
-    plt.close(fig)
-    return [path]
+        x = np.asarray(curve["iteration"]) + 1
+        lines.append((x, curve["value"], label, {"ls": style}))
+    return line_figure(directory, filename, lines, xlabel, ylabel, log_x=True, log_y=log_y)
 
 
 def plateau_tables(records):
@@ -1176,32 +1172,23 @@ def power_tables(records):
 
 def power_figures(records, directory):
     """Median return against rollouts for the three searches."""
-    import os
+    from checks.figures import first_quantities, line_figure
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    records = [r for r in records if r.get("outcome")]
-    if not records:
+    q = first_quantities(records)
+    if not q:
         return []
-    curves = records[0]["outcome"]["quantities"]["curves"]
-    fig, ax = plt.subplots(figsize=(3.6, 2.8))
-    for name, label, style in (
-        ("power", "PoWER", "-"),
-        ("finite_differences", "finite differences", "--"),
-        ("likelihood_ratio", "likelihood ratio", ":"),
-    ):
-        ax.plot(curves["rollouts"], curves[name], style, lw=1.2, label=label)
-    ax.set_xlabel("rollouts")
-    ax.set_ylabel("return of the current weights")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = os.path.join(directory, "policy-search-power.pdf")
-    fig.savefig(path)
-    plt.close(fig)
-    return [path]
+    curves = q["curves"]
+    lines = [
+        (curves["rollouts"], curves[name], label, {"ls": style})
+        for name, label, style in (
+            ("power", "PoWER", "-"),
+            ("finite_differences", "finite differences", "--"),
+            ("likelihood_ratio", "likelihood ratio", ":"),
+        )
+    ]
+    return line_figure(
+        directory, "policy-search-power.pdf", lines, "rollouts", "return of the current weights"
+    )
 
 
 ENAC_RUNS = 60
@@ -1305,8 +1292,9 @@ def enac_margin(instance):
 
 
 LQR_SAMPLE_RUNS = 60
-LQR_SAMPLE_EPISODES = 200
-LQR_SAMPLE_GROWTH = 256
+LQR_SAMPLE_EPISODES = 800
+LQR_SAMPLE_GROWTH = 64
+LQR_SAMPLE_BLOCKS = 16
 LQR_SAMPLE_HORIZON = 20
 LQR_SAMPLE_LEVEL = 1e-3
 
@@ -1317,6 +1305,23 @@ def sample_lqr_estimation(rng, alpha=LQR_SAMPLE_LEVEL / 12):
     instance = sample_lqr(rng)
     instance.update(seeds=rng.integers(2**63, size=LQR_SAMPLE_RUNS).tolist(), alpha=alpha)
     return instance
+
+
+def _blocks(episodes, count):
+    """The episodes split into ``count`` consecutive blocks of equal size."""
+    from dataclasses import replace
+
+    n = episodes.costs.shape[0]
+    size = n // count
+    return [
+        replace(
+            episodes,
+            states=episodes.states[i * size : (i + 1) * size],
+            noises=episodes.noises[i * size : (i + 1) * size],
+            costs=episodes.costs[i * size : (i + 1) * size],
+        )
+        for i in range(count)
+    ]
 
 
 def lqr_estimation_margin(instance):
@@ -1337,12 +1342,18 @@ def lqr_estimation_margin(instance):
     :math:`H`), within :math:`100H(n + m)u\,J(K)` plus the Stein-conditioning term of
     ``natural-gradient-lqr``'s tolerance. (iii, iv) The errors
     :math:`\lVert\hat g - \nabla_KJ_H\rVert_\infty` of GPOMDP's mean and
-    :math:`\lVert\hat w - G_H^{-1}\nabla_KJ_H\rVert_\infty` of eNAC fall toward zero: over
-    ``LQR_SAMPLE_RUNS`` independent estimates at :math:`n = 200` and at :math:`256n`
-    episodes of :math:`H = 20` steps, the ratio of the median errors is below
-    :math:`256^{-1/4}` (with a growth of 64 instead, one of four true instances failed, by 6 %:
-    too little power), decided by order-statistic bounds of the medians at half the trial's
-    level each (:func:`checks.references.convergence_toward_zero`, unpaired).
+    :math:`\lVert\hat w - G_H^{-1}\nabla_KJ_H\rVert_\infty` of eNAC fall toward zero. Each
+    of ``LQR_SAMPLE_RUNS`` independent runs draws :math:`n = 800` and then :math:`64n`
+    episodes of :math:`H = 20` steps, splits each batch into 16 blocks, and records the root
+    mean square over the blocks of each block estimate's error (a consistent estimator's falls
+    by :math:`64^{-1/2}` between the sizes, a biased one's tends to its bias); the ratio of the
+    median statistics at the two sizes must be below :math:`64^{-1/4}`, decided by
+    order-statistic bounds of the two medians at half the trial's level each
+    (:func:`checks.references.convergence_toward_zero`, unpaired). The blocks are there for
+    power: a first version compared one estimate's error per run (200 and 51200 episodes), and
+    with a single parameter that error is a half-normal variable, so spread out that the
+    medians' bounds failed 2 of 12 thorough trials on true instances; the root mean square of
+    16 is concentrated (a chi variable with 16 degrees of freedom).
     """
     from checks.references import convergence_toward_zero
     from solvers.policy_gradient import (
@@ -1386,10 +1397,15 @@ def lqr_estimation_margin(instance):
         sizes = (LQR_SAMPLE_EPISODES, LQR_SAMPLE_GROWTH * LQR_SAMPLE_EPISODES)
         for column, size in enumerate(sizes):
             episodes = sample_lqr_episodes(lqr, K, rng, size, H)
-            mean = likelihood_ratio_gradient(episodes).mean(axis=0).reshape(K.shape)
-            errors["gpomdp"][column].append(float(np.abs(mean - exact.gradient).max()))
-            w, _ = episodic_natural_actor_critic(episodes)
-            errors["enac"][column].append(float(np.abs(w - exact.natural_gradient).max()))
+            gpomdp, enac = [], []
+            for block in _blocks(episodes, LQR_SAMPLE_BLOCKS):
+                mean = likelihood_ratio_gradient(block).mean(axis=0).reshape(K.shape)
+                gpomdp.append(np.abs(mean - exact.gradient).max())
+                w, _ = episodic_natural_actor_critic(block)
+                enac.append(np.abs(w - exact.natural_gradient).max())
+            # the root mean square over the blocks: concentrated, unlike one block's error
+            errors["gpomdp"][column].append(float(np.sqrt(np.mean(np.square(gpomdp)))))
+            errors["enac"][column].append(float(np.sqrt(np.mean(np.square(enac)))))
     quantities = {"n": n, "m": m, "gamma": lqr.gamma, "sigma": lqr.sigma}
     for name, (first, last) in errors.items():
         statement, decision = convergence_toward_zero(

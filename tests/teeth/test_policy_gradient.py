@@ -42,8 +42,8 @@ def test_large_step_along_the_vanilla_gradient(monkeypatch, caught):
     caught("natural-gradient-large-step-is-policy-improvement")
 
 
-def test_exact_gradient_without_the_policy_factor(monkeypatch, caught):
-    """grad = d(s) A(s, a): the pi(a|s) of the policy-gradient theorem for the softmax dropped."""
+def _gradient_without_the_policy_factor(monkeypatch):
+    """The claims' exact gradient as d(s) A(s, a), the pi(a|s) factor dropped."""
     original = claims.policy_gradient
 
     def without_pi(mdp, theta, **options):
@@ -52,6 +52,11 @@ def test_exact_gradient_without_the_policy_factor(monkeypatch, caught):
         return type(exact)(**{**exact.__dict__, "gradient": gradient})
 
     monkeypatch.setattr(claims, "policy_gradient", without_pi)
+
+
+def test_exact_gradient_without_the_policy_factor(monkeypatch, caught):
+    """grad = d(s) A(s, a): the pi(a|s) of the policy-gradient theorem for the softmax dropped."""
+    _gradient_without_the_policy_factor(monkeypatch)
     caught("policy-gradient-estimators-agree")
 
 
@@ -196,14 +201,7 @@ def test_reparam_natural_gradient_weighted_by_the_occupancy(monkeypatch, caught)
 def test_reparam_gradient_without_the_policy_factor(monkeypatch, caught):
     """grad = d(s) A(s, a), the pi(a|s) dropped: the psi-space natural step solves the Fisher
     system with the wrong right-hand side, and no longer maps to the advantage."""
-    original = claims.policy_gradient
-
-    def without_pi(mdp, theta, **options):
-        exact = original(mdp, theta, **options)
-        gradient = exact.occupancy[:, None] * exact.advantage
-        return type(exact)(**{**exact.__dict__, "gradient": gradient})
-
-    monkeypatch.setattr(claims, "policy_gradient", without_pi)
+    _gradient_without_the_policy_factor(monkeypatch)
     caught("natural-policy-gradient-reparam-invariant")
 
 
