@@ -993,7 +993,8 @@ def reparam_margin(instance, direction):
     exact = policy_gradient(mdp, theta0)
     D = theta_direction(exact)
     w, kappa = _psi_direction(exact, J0, direction)
-    scale = max(float(np.abs(D).max()), 1e-300)
+    # steps relative to the direction's size (a stationary policy, D = 0, takes them as they are)
+    scale = float(np.abs(D).max()) or 1.0
     parts, worst_distance = {}, 0.0
     for alpha in REPARAM_STEPS:
         step = alpha / scale

@@ -206,3 +206,26 @@ def test_natural_policy_gradient_theorems_on_drawn_models(mdp, scale, seed):
     instance = {"mdp": mdp, "theta": theta, "scale": scale}
     assert pg_claims.compatible_margin(instance).margin >= 0
     assert pg_claims.large_step_margin(instance).margin >= 0
+
+
+@given(
+    finite_mdps(min_states=2, max_states=4, min_actions=2, gamma=st.sampled_from([0.5, 0.9])),
+    st.sampled_from([0.0, 0.3]),
+    st.integers(0, 2**31 - 1),
+)
+def test_reparameterized_policy_steps_on_drawn_models(mdp, curvature, seed):
+    """On Hypothesis-drawn models: a natural step in psi maps to the natural step in theta
+    within the second-order bound; a vanilla one does not (away from stationary points)."""
+    from checks.claims import policy_gradient as pg_claims
+
+    rng = np.random.default_rng(seed)
+    S, A = mdp.n_states, mdp.n_actions
+    B = rng.normal(size=(S, A, A))
+    instance = {
+        "mdp": mdp,
+        "psi": rng.normal(scale=0.7, size=(S, A)),
+        "M": B / np.linalg.norm(B, 2, axis=(1, 2))[:, None, None] + 1.5 * np.eye(A),
+        "offset": rng.normal(size=(S, A)),
+        "curvature": curvature,
+    }
+    assert pg_claims.natural_reparam_margin(instance).margin >= 0
