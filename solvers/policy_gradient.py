@@ -569,7 +569,7 @@ def path_scores(episodes):
     (``d = S A`` for :class:`Episodes`, ``m n`` for :class:`LQREpisodes`): the score of the
     whole path, the dynamics dropping out."""
     if isinstance(episodes, LQREpisodes):
-        return _lqr_scores(episodes).sum(axis=1)
+        return _lqr_weighted_scores(episodes, np.ones(episodes.costs.shape[1]))
     theta = episodes.theta
     S, A = theta.shape
     n, H = episodes.actions.shape
@@ -795,21 +795,24 @@ def _gaussian_factor(covariance):
     return vectors * np.sqrt(np.clip(values, 0.0, None))
 
 
-def _lqr_scores(episodes):
-    """The per-step scores :math:`\\nabla_K\\log\\pi(u_t\\mid x_t) = -\\varepsilon_tx_t^\\top
-    /\\sigma`, flattened row by row: shape ``(n, H, m n)``."""
-    scores = episodes.noises[..., :, None] * episodes.states[..., None, :]
-    return scores.reshape(*scores.shape[:2], -1) / -episodes.sigma
+def _lqr_weighted_scores(episodes, weights):
+    r""":math:`\sum_tw_t\nabla_K\log\pi(u_t\mid x_t)` per episode, with the score
+    :math:`-\varepsilon_tx_t^\top/\sigma` flattened row by row: shape ``(n, m n)``. ``weights``
+    of shape ``(n, H)`` or ``(H,)``; one batched matrix product, no ``(n, H, m n)`` array."""
+    weighted = episodes.noises * np.broadcast_to(weights, episodes.costs.shape)[..., None]
+    sums = np.matmul(weighted.transpose(0, 2, 1), episodes.states)
+    return sums.reshape(sums.shape[0], -1) / -episodes.sigma
 
 
 def _lqr_likelihood_ratio(episodes, estimator, baseline):
     """:func:`likelihood_ratio_gradient` on :class:`LQREpisodes` (costs in place of rewards)."""
-    scores = _lqr_scores(episodes)
-    n, H, d = scores.shape
+    n, H = episodes.costs.shape
+    d = episodes.K.size
     discounts = episodes.gamma ** np.arange(H)
     b = np.zeros(d) if baseline is None else np.broadcast_to(np.asarray(baseline, float), (d,))
     discounted = episodes.costs * discounts
     if estimator == "reinforce":
-        return scores.sum(axis=1) * (discounted.sum(axis=1)[:, None] - b)
+        total = discounted.sum(axis=1)
+        return _lqr_weighted_scores(episodes, np.ones(H)) * (total[:, None] - b)
     to_go = np.cumsum(discounted[:, ::-1], axis=1)[:, ::-1]
-    return (scores * to_go[..., None]).sum(axis=1) - (scores * discounts[:, None]).sum(axis=1) * b
+    return _lqr_weighted_scores(episodes, to_go) - _lqr_weighted_scores(episodes, discounts) * b

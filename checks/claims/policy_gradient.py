@@ -523,7 +523,8 @@ VANILLA_MAX_ITER = 500
 def sample_lqr(rng):
     """A random discounted LQR (1-3 states, 1-2 controls, gamma in {0.9, 0.95, 0.99}, policy
     noise 0.1, 0.5 or 1, process noise 0 or 0.1 I) and a start gain near the optimum that keeps
-    the discounted system stable with margin (spectral radius at most 0.95)."""
+    the discounted system stable with margin (spectral radius at most 0.95, or halfway between
+    the optimum's and 1 when the optimum's exceeds 0.95)."""
     from theory.lqr import LQR
 
     n, m = int(rng.integers(1, 4)), int(rng.integers(1, 3))
@@ -538,8 +539,11 @@ def sample_lqr(rng):
         noise_covariance=noise,
     )
     K_star = lqr.optimal_gain()
+    # the optimum's own radius can exceed 0.95 (about 3 systems in 1000): the bound then sits
+    # halfway between it and 1, which the halvings toward K* reach
+    bound = max(0.95, (1 + lqr.spectral_radius(K_star)) / 2)
     K0 = K_star + 0.3 * rng.normal(size=K_star.shape)
-    while lqr.spectral_radius(K0) > 0.95:
+    while lqr.spectral_radius(K0) > bound:
         K0 = (K0 + K_star) / 2
     return {"lqr": lqr, "K0": K0}
 
@@ -713,10 +717,11 @@ def _curves_figure(records, directory, filename, xlabel, ylabel, *, log_y=False)
 
 def plateau_tables(records):
     """The plateau figure's LaTeX (the PDF comes from ``report --figures``)."""
+    from checks.figures import first_quantities
     from checks.latex import figure_input
 
-    records = [r for r in records if r.get("outcome")]
-    curves = records[0]["outcome"]["quantities"].get("curves") if records else None
+    q = first_quantities(records)
+    curves = q.get("curves") if q else None
     if not curves:
         return []
     caption = (
@@ -740,12 +745,12 @@ def plateau_figures(records, directory):
 
 def lqr_tables(records):
     """The LQR figure's LaTeX (the PDF comes from ``report --figures``)."""
+    from checks.figures import first_quantities
     from checks.latex import figure_input
 
-    records = [r for r in records if r.get("outcome")]
-    if not records or not records[0]["outcome"]["quantities"].get("curves"):
+    q = first_quantities(records)
+    if not q or not q.get("curves"):
         return []
-    q = records[0]["outcome"]["quantities"]
     caption = (
         r"Descent on a discounted LQR: relative suboptimality $(J(K_k) - J^*)/J^*$ along the "
         r"natural gradient (solid) and the vanilla gradient (dashed), KL $10^{-3}$ per step "
@@ -1153,12 +1158,12 @@ def power_margin(instance):
 
 def power_tables(records):
     """The PoWER figure's LaTeX (the PDF comes from ``report --figures``)."""
+    from checks.figures import first_quantities
     from checks.latex import figure_input
 
-    records = [r for r in records if r.get("outcome")]
-    if not records:
+    q = first_quantities(records)
+    if not q:
         return []
-    q = records[0]["outcome"]["quantities"]
     fd, lr = q["fd_setting"], q["lr_setting"]
     caption = (
         r"PoWER on the one-dimensional movement primitive (10 weights, return "

@@ -282,14 +282,11 @@ def test_lqr_score_without_the_noise_scale(monkeypatch, caught):
     sigma (a bug invisible at sigma = 1)."""
     import solvers.policy_gradient as library
 
+    original = library._lqr_weighted_scores
     monkeypatch.setattr(
         library,
-        "_lqr_scores",
-        lambda episodes: (
-            -(episodes.noises[..., :, None] * episodes.states[..., None, :]).reshape(
-                *episodes.noises.shape[:2], -1
-            )
-        ),
+        "_lqr_weighted_scores",
+        lambda episodes, weights: original(episodes, weights) * episodes.sigma,
     )
     caught("lqr-sampled-gradients-consistent")
 

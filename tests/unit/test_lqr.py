@@ -130,3 +130,16 @@ def test_finite_horizon_quantities():
     np.testing.assert_allclose(sample_fisher_matrix(episodes), G, atol=0.02 * np.abs(G).max())
     w, _ = episodic_natural_actor_critic(episodes)
     np.testing.assert_allclose(w, exact.natural_gradient, atol=0.05 * np.abs(w).max())
+
+
+def test_claim_generator_terminates_when_the_optimum_is_slow():
+    """A random system whose optimal discounted closed loop has spectral radius 0.967 > 0.95:
+    the generator of the LQR claims once halved toward K* forever there; now its bound sits
+    between the optimum's radius and 1."""
+    from checks.claims.policy_gradient import sample_lqr
+
+    instance = sample_lqr(np.random.default_rng(188))
+    lqr = instance["lqr"]
+    optimum = lqr.spectral_radius(lqr.optimal_gain())
+    assert optimum > 0.95
+    assert lqr.spectral_radius(instance["K0"]) <= (1 + optimum) / 2
