@@ -197,11 +197,13 @@ def test_plateau_pair_closed_form_is_the_optimum():
 
 def test_path_natural_gradient_solves_the_path_fisher_system():
     """G_H w = grad eta_H with G_H built from the per-step state distributions, w orthogonal
-    to each state's constant direction; eNAC on 200000 episodes lands within 0.01 of it."""
+    to each state's constant direction; eNAC on 200000 episodes lands within 0.01 of it, and
+    their sample path Fisher matrix near G_H."""
     from solvers.policy_gradient import (
         episodic_natural_actor_critic,
         finite_horizon_gradient,
         path_natural_gradient,
+        sample_fisher_matrix,
         softmax_policy,
     )
 
@@ -220,5 +222,8 @@ def test_path_natural_gradient_solves_the_path_fisher_system():
         d = d @ P
     np.testing.assert_allclose(G @ w.ravel(), gradient.ravel(), atol=1e-12)
     np.testing.assert_allclose(w.sum(axis=1), 0, atol=1e-12)
-    estimate, _ = episodic_natural_actor_critic(sample_episodes(mdp, theta, rng, 200_000, H))
+    episodes = sample_episodes(mdp, theta, rng, 200_000, H)
+    estimate, _ = episodic_natural_actor_critic(episodes)
     assert np.abs(estimate - w).max() < 0.01
+    # the sample path Fisher matrix: entries of at most H = 6, standard errors below 0.01
+    np.testing.assert_allclose(sample_fisher_matrix(episodes), G, atol=0.03)
