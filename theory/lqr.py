@@ -261,8 +261,7 @@ class LQR:
         K = np.asarray(K)
         if K.shape != (self.n_controls, self.n_states) or not np.isfinite(K).all():
             raise InvalidArgumentError(
-                f"K must be a finite ({self.n_controls}, {self.n_states}) gain, got shape "
-                f"{K.shape}"
+                f"K must be a finite ({self.n_controls}, {self.n_states}) gain, got shape {K.shape}"
             )
         g, A, B, R = self.gamma, self.A, self.B, self.R
         closed = A - B @ K
