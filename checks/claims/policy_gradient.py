@@ -40,6 +40,7 @@ from solvers.policy_gradient import (
     policy_gradient,
     softmax_policy,
 )
+from theory.errors import InvalidArgumentError
 from theory.numerics import UNIT_ROUNDOFF
 
 DISCOUNTS = (0.5, 0.9, 0.95)
@@ -963,13 +964,23 @@ def reparam_margin(instance, direction):
     (its Jacobian :math:`\operatorname{diag}\pi - \pi\pi^\top` has row sums of absolute values
     :math:`2\pi_a(1 - \pi_a) \le \tfrac12`, applied to logits shifted to the spread's midpoint;
     along the segment), so the policies differ by at most :math:`\tfrac12(\max_s\lvert\rho\rvert
-    + \epsilon)`, :math:`\epsilon` the round-off of the two directions: :math:`10Au\,(\kappa_s
-    \lVert J_s\rVert_2\lVert w_s\rVert + \lVert D_s\rVert)` per state, :math:`\kappa_s` the
-    conditioning of :math:`G_\psi` on its range, :math:`D` the direction in :math:`\theta`,
-    plus :math:`4u` of each logit's magnitude (the map and the step). Margin: the worst of
+    + t\epsilon + 4u\max\lvert\theta\rvert)` for a step of length :math:`t`, with
+    :math:`\epsilon` the round-off of the two directions, :math:`10Au\,(\kappa_s\lVert
+    J_s\rVert_2\lVert w_s\rVert + \lVert D_s\rVert)` per state (:math:`\kappa_s` the
+    conditioning of :math:`G_\psi` on its range, :math:`D` the direction in :math:`\theta`),
+    plus :math:`2e_A/\min_a\pi(a\mid s)` for the advantage's own rounding :math:`e_A =
+    4(A + 1)u\max\lvert Q\rvert` (the policy's :math:`\sum_a\pi A = 0` holds only to within
+    it, and the solve in :math:`\psi` turns that into an error of up to that size), and
+    :math:`4u` of the logits for the map and the step; plus :math:`8u` for the two softmax
+    evaluations (the last two terms found by Hypothesis: policies one ulp apart, and a state
+    whose actions are all equally good next to one that is not). Margin: the worst of
     :math:`1 - \text{distance}/\text{bound}` over :math:`\alpha \in \{10^{-1}, \dots,
     10^{-4}\}` (relative to the direction's size). For an affine map (:math:`c = 0`) the bound
-    is round-off only: the natural step is then exact at any size.
+    is round-off only: the natural step is then exact at any size. A policy whose direction is
+    below the advantage's own round-off (:math:`10^3Au\max\lvert Q\rvert`: every action
+    equally good, as with equal rewards) has no direction to compare and is refused, a
+    named error (the statement is about a step; the generator never draws such a model,
+    Hypothesis did: normalized by a direction of :math:`10^{-16}`, the steps were noise).
 
     The vanilla direction :math:`J^\top\nabla_\theta\eta` maps to :math:`JJ^\top\nabla_\theta
     \eta`, not :math:`\nabla_\theta\eta` (unless :math:`JJ^\top = I` modulo constants), so
@@ -983,23 +994,34 @@ def reparam_margin(instance, direction):
     def theta_direction(exact):
         return natural_gradient(exact) if direction == "natural" else exact.gradient
 
-    def round_off(J, w, kappa, D, theta):
-        directions = (
+    exact = policy_gradient(mdp, theta0)
+    D = theta_direction(exact)
+    w, kappa = _psi_direction(exact, J0, direction)
+    # the advantage's absolute round-off (Q - V cancels): a direction below it is noise
+    floor = 1e3 * A * UNIT_ROUNDOFF * float(np.abs(exact.Q).max())
+    scale = float(np.abs(D).max())
+    if scale <= floor:
+        raise InvalidArgumentError(
+            f"the policy is stationary to round-off (largest direction entry {scale:.3g} <= "
+            f"{floor:.3g}): a step has no direction to compare"
+        )
+    # each direction's round-off, carried by the step: relative to its size, and absolute from
+    # the advantage's own rounding e_A (sum_a pi A = 0 only to within e_A, and the psi-space
+    # solve turns that inconsistency into an error up to 2 e_A / min_a pi(a|s))
+    advantage_error = 4 * (A + 1) * UNIT_ROUNDOFF * float(np.abs(exact.Q).max())
+    pi = softmax_policy(theta0)
+    directions = float(
+        np.max(
             10
             * A
             * UNIT_ROUNDOFF
             * (
-                kappa * np.linalg.norm(J, 2, axis=(1, 2)) * np.linalg.norm(w, axis=1)
+                kappa * np.linalg.norm(J0, 2, axis=(1, 2)) * np.linalg.norm(w, axis=1)
                 + np.linalg.norm(D, axis=1)
             )
+            + 2 * advantage_error / pi.min(axis=1)
         )
-        return float(np.max(directions + 4 * UNIT_ROUNDOFF * np.abs(theta).max(axis=1)))
-
-    exact = policy_gradient(mdp, theta0)
-    D = theta_direction(exact)
-    w, kappa = _psi_direction(exact, J0, direction)
-    # steps relative to the direction's size (a stationary policy, D = 0, takes them as they are)
-    scale = float(np.abs(D).max()) or 1.0
+    )
     parts, worst_distance = {}, 0.0
     for alpha in REPARAM_STEPS:
         step = alpha / scale
@@ -1007,9 +1029,12 @@ def reparam_margin(instance, direction):
         theta_theta = theta0 + step * D
         distance = float(np.abs(softmax_policy(theta_psi) - softmax_policy(theta_theta)).max())
         segment = np.maximum(np.abs(np.sinh(psi0)), np.abs(np.sinh(psi0 + step * w)))
-        remainder = 0.5 * step**2 * c * float((w**2 * segment).max())
-        noise = round_off(J0, w, kappa, D, np.maximum(np.abs(theta_psi), np.abs(theta_theta)))
-        tolerance = 0.5 * (remainder + noise)
+        # (t w)^2, not t^2 w^2: t = alpha / |D| overflows for tiny rewards, t w does not
+        remainder = 0.5 * c * float(((step * w) ** 2 * segment).max())
+        logits = float(np.maximum(np.abs(theta_psi), np.abs(theta_theta)).max())
+        # plus the two softmax evaluations' own rounding, a few ulps of each probability
+        tolerance = 0.5 * (remainder + step * directions + 4 * UNIT_ROUNDOFF * logits)
+        tolerance += 8 * UNIT_ROUNDOFF
         parts[f"alpha_{alpha:g}"] = within(distance, tolerance)
         worst_distance = max(worst_distance, distance)
     margin, parts = margin_parts(**parts)

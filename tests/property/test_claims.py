@@ -6,7 +6,7 @@ hold on every trial, a counterexample claim must fail on every trial, with the s
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, reject
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -18,6 +18,7 @@ from checks.strategies import finite_mdps, value_functions
 from checks.strategies import invertible_matrices as S_inv
 from checks.strategies import orthogonal_matrices as S_orth
 from checks.strategies import spd_matrices as S_spd
+from theory.errors import InvalidArgumentError
 
 CLAIMS = all_claims()
 
@@ -228,4 +229,9 @@ def test_reparameterized_policy_steps_on_drawn_models(mdp, curvature, seed):
         "offset": rng.normal(size=(S, A)),
         "curvature": curvature,
     }
-    assert pg_claims.natural_reparam_margin(instance).margin >= 0
+    try:
+        outcome = pg_claims.natural_reparam_margin(instance)
+    except InvalidArgumentError as error:  # every action equally good: no step to compare
+        assert "stationary to round-off" in str(error)
+        reject()
+    assert outcome.margin >= 0
