@@ -20,7 +20,9 @@ try:  # the compiled kernel behind ``csr_array @ vector``; stable across SciPy r
 except ImportError:  # pragma: no cover - a SciPy without it still gets correct, serial products
     _csr_matvec = None
 
-PARALLEL_MIN_NNZ = 200_000
+# serial below, every core above: the measured crossover on this 2-core machine is between
+# 2e5 (threads 13 % slower) and 3e5 non-zeros (3-9 % faster); benchmarks/matvec_crossover.py
+PARALLEL_MIN_NNZ = 300_000
 _pool = None
 _pool_lock = threading.Lock()
 
@@ -49,7 +51,7 @@ class RowParallelMatrix:
     matrix : scipy.sparse.csr_array
         Not copied; must not be modified afterwards.
     n_threads : int, optional
-        Default: the cores available, and 1 for matrices under 200k non-zeros.
+        Default: the cores available, and 1 for matrices under ``PARALLEL_MIN_NNZ`` non-zeros.
     """
 
     def __init__(self, matrix, n_threads=None):
