@@ -15,18 +15,13 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import time
+import os
+import sys
 
 import numpy as np
 
-
-def best_of(repeats, run):
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = run()
-        times.append(time.perf_counter() - start)
-    return min(times), out
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import best_of  # noqa: E402
 
 
 def main(argv=None):
