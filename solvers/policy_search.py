@@ -139,30 +139,43 @@ def power(
     return PolicySearch(theta, np.arange(rollouts + 1), np.array(returns), tried_returns)
 
 
+def _normalized_ascent(primitive, theta, rollouts, cost, step, estimate):
+    """The loop both gradient searches share: while ``cost`` more rollouts fit in the budget,
+    ``estimate(theta, current) -> (g, tried)`` (``current`` the return of ``theta``, already
+    recorded) and a step of length ``step`` along ``g``, the return of the new weights
+    recorded against the rollouts spent."""
+    used, returns, tried = [0], [float(primitive.returns(theta))], []
+    for _ in range(rollouts // cost):
+        g, spent = estimate(theta, returns[-1])
+        tried.extend(spent)
+        norm = np.linalg.norm(g)
+        if norm > 0:
+            theta = theta + step * g / norm
+        used.append(used[-1] + cost)
+        returns.append(float(primitive.returns(theta)))
+    return PolicySearch(theta, np.array(used), np.array(returns), np.array(tried))
+
+
 def finite_difference_search(
     primitive, rng, *, rollouts=1000, step=30.0, perturbations=20, scale=10.0, start=None
 ):
     """Finite-difference gradient ascent with normalized steps (module docstring); an
-    iteration costs ``perturbations + 1`` rollouts, and only whole iterations are run."""
+    iteration costs ``perturbations + 1`` rollouts (the reference rollout at the current
+    weights is counted, its return the one already recorded), and only whole iterations are
+    run."""
     rng = check_rng(rng)
     rollouts = integer(rollouts, "rollouts")
     perturbations = integer(perturbations, "perturbations")
     step, scale = _positive("step", step), _positive("scale", scale)
-    theta = _start(primitive, start)
-    used, returns, tried = [0], [float(primitive.returns(theta))], []
-    per_iteration = perturbations + 1
-    for _ in range(rollouts // per_iteration):
+
+    def estimate(theta, reference):
         delta = rng.standard_normal((perturbations, theta.size)) * scale
-        reference = float(primitive.returns(theta))
         perturbed = primitive.returns(theta + delta)
-        tried.extend([reference, *perturbed])
         g = np.linalg.lstsq(delta, perturbed - reference, rcond=None)[0]
-        norm = np.linalg.norm(g)
-        if norm > 0:
-            theta = theta + step * g / norm
-        used.append(used[-1] + per_iteration)
-        returns.append(float(primitive.returns(theta)))
-    return PolicySearch(theta, np.array(used), np.array(returns), np.array(tried))
+        return g, [reference, *perturbed]
+
+    theta = _start(primitive, start)
+    return _normalized_ascent(primitive, theta, rollouts, perturbations + 1, step, estimate)
 
 
 def likelihood_ratio_search(
@@ -174,16 +187,11 @@ def likelihood_ratio_search(
     rollouts = integer(rollouts, "rollouts")
     batch = integer(batch, "batch", minimum=2)
     step, variance = _positive("step", step), _positive("variance", variance)
-    theta = _start(primitive, start)
-    used, returns, tried = [0], [float(primitive.returns(theta))], []
-    for _ in range(rollouts // batch):
+
+    def estimate(theta, _current):
         epsilon = rng.standard_normal((batch, theta.size)) * np.sqrt(variance)
         R = primitive.returns(theta + epsilon)
-        tried.extend(R)
-        g = epsilon.T @ (R - R.mean()) / (batch * variance)
-        norm = np.linalg.norm(g)
-        if norm > 0:
-            theta = theta + step * g / norm
-        used.append(used[-1] + batch)
-        returns.append(float(primitive.returns(theta)))
-    return PolicySearch(theta, np.array(used), np.array(returns), np.array(tried))
+        return epsilon.T @ (R - R.mean()) / (batch * variance), R
+
+    theta = _start(primitive, start)
+    return _normalized_ascent(primitive, theta, rollouts, batch, step, estimate)
