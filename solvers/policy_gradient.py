@@ -512,6 +512,13 @@ def finite_horizon_gradient(mdp, theta, horizon, *, start=None):
     distributions :math:`d_t = \mu^\top P_\pi^t` and the :math:`k`-step values
     :math:`Q_k = R + \gamma PV_{k-1}`, :math:`V_k = \sum_a\pi Q_k`, :math:`V_0 = 0` (the
     policy-gradient theorem over a finite horizon). Returns ``(gradient, eta_H)``."""
+    gradient, eta, _ = _finite_horizon(mdp, theta, horizon, start)
+    return gradient, eta
+
+
+def _finite_horizon(mdp, theta, horizon, start):
+    r""":func:`finite_horizon_gradient`'s gradient and objective, and the visits
+    :math:`\sum_{t<H}d_t` its pass over the state distributions accumulates."""
     mdp = _softmax_mdp(mdp)
     theta = _theta(mdp, theta)
     H = integer(horizon, "horizon")
@@ -525,11 +532,13 @@ def finite_horizon_gradient(mdp, theta, horizon, *, start=None):
         values.append((Q, V))
     d = start_distribution(mdp, start)
     gradient = np.zeros_like(theta)
+    visits = np.zeros(mdp.n_states)
     for t in range(H):
         Q, V = values[H - t]
         gradient += mdp.gamma**t * d[:, None] * pi * (Q - V[:, None])
+        visits += d
         d = P_pi.T @ d
-    return gradient, float(start_distribution(mdp, start) @ values[H][1])
+    return gradient, float(start_distribution(mdp, start) @ values[H][1]), visits
 
 
 def path_natural_gradient(mdp, theta, horizon, *, start=None):
@@ -542,17 +551,8 @@ def path_natural_gradient(mdp, theta, horizon, *, start=None):
     what episodic natural actor-critic estimates (:func:`episodic_natural_actor_critic`); it
     is not Kakade's :func:`natural_gradient`, whose metric weights the states by the
     discounted occupancy. Returns ``(w, gradient)``, both ``(S, A)``."""
-    mdp = _softmax_mdp(mdp)
-    theta = _theta(mdp, theta)
-    H = integer(horizon, "horizon")
-    gradient, _ = finite_horizon_gradient(mdp, theta, H, start=start)
-    pi = softmax_policy(theta)
-    P_pi = mdp.policy_matrix(pi, validate=False)
-    d = start_distribution(mdp, start)
-    visits = np.zeros(mdp.n_states)
-    for _ in range(H):
-        visits += d
-        d = P_pi.T @ d
+    gradient, _, visits = _finite_horizon(mdp, theta, horizon, start)
+    pi = softmax_policy(np.reshape(theta, gradient.shape))  # validated by _finite_horizon
     reached = visits > 0
     ratio = np.divide(
         gradient,

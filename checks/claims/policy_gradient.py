@@ -1009,7 +1009,7 @@ def reparam_margin(instance, direction):
     # the advantage's own rounding e_A (sum_a pi A = 0 only to within e_A, and the psi-space
     # solve turns that inconsistency into an error up to 2 e_A / min_a pi(a|s))
     advantage_error = 4 * (A + 1) * UNIT_ROUNDOFF * float(np.abs(exact.Q).max())
-    pi = softmax_policy(theta0)
+    pi = exact.policy
     directions = float(
         np.max(
             10
