@@ -138,6 +138,12 @@ class Claim:
     report_columns : tuple of (header, quantity) pairs
         Extra columns of the claim's own report table (``claim-ID.tex``): one row per instance
         family (the ``family`` quantity), with the median of each quantity over its trials.
+    strata : tuple of dict, optional
+        The claim's instance families or code paths, as keyword arguments of ``sample``: trial
+        ``t`` draws from stratum ``t mod len(strata)`` (merged over the budget's sizes), so
+        that every budget, the quick one included, reaches each of them in its first
+        ``len(strata)`` trials (by trial index, not by chance). A claim with fewer quick
+        trials than strata is refused.
     level : float, optional
         For a statistical claim: the probability that the claim fails although its statement
         is true, for the *whole* claim at any number of trials. Each trial then decides at the
@@ -164,6 +170,7 @@ class Claim:
     margin_units: str = "1 - lhs / (rhs + tolerance), dimensionless"
     family: str = ""
     report_columns: tuple = ()
+    strata: tuple = ()
     level: float | None = None
     tables: Callable[[list], list] | None = None
     figures: Callable[[list, str], list] | None = None
@@ -190,6 +197,11 @@ class Claim:
                     f"claim {self.id}: trials[{b!r}] must be a positive integer, got {n!r}"
                 )
 
+        if self.strata and self.trials["quick"] < len(self.strata):
+            raise InvalidArgumentError(
+                f"claim {self.id}: its quick budget's {self.trials['quick']} trials cannot "
+                f"reach its {len(self.strata)} strata"
+            )
         if self.level is not None and not (0 < self.level < 1):
             raise InvalidArgumentError(
                 f"claim {self.id}: level must be in (0, 1), got {self.level!r}"
@@ -200,11 +212,14 @@ class Claim:
         """What the trials' seeds are spawned from (:func:`checks.runner.trial_rng`)."""
         return self.instance_key or self.id
 
-    def size(self, budget, n_trials=None):
-        """The keyword arguments of ``sample`` on ``budget``: the budget's sizes, and for a
-        statistical claim ``alpha``, the level of one of ``n_trials`` trials (default: the
-        budget's number)."""
+    def size(self, budget, n_trials=None, trial=None):
+        """The keyword arguments of ``sample`` for trial ``trial`` on ``budget``: the budget's
+        sizes, the trial's stratum (``strata[trial % len(strata)]``; none when ``trial`` is
+        None), and for a statistical claim ``alpha``, the level of one of ``n_trials`` trials
+        (default: the budget's number)."""
         kwargs = dict(self.sizes.get(budget, self.sizes.get("quick", {})))
+        if self.strata and trial is not None:
+            kwargs.update(self.strata[int(trial) % len(self.strata)])
         if self.level is not None:
             kwargs["alpha"] = self.trial_level(n_trials or self.trials[budget])
         return kwargs

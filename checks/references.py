@@ -29,6 +29,7 @@ __all__ = [
     "REFERENCE_ACCURACY",
     "margin_parts",
     "convergence_toward_zero",
+    "runs_for_level",
     "optimal_solution",
     "promise_margin",
     "value_scale",
@@ -100,49 +101,64 @@ def lp_slack(lp_result):
     return lp_result.optimum_error_bound
 
 
+def runs_for_level(runs, alpha):
+    """``max(runs, order_statistic_draws(alpha))``: the independent runs a sampled claim draws
+    so that its order-statistic bound at the trial's level ``alpha`` exists whatever the number
+    of trials (``docs/statistics.md``)."""
+    from theory.bounds import order_statistic_draws
+
+    return max(int(runs), order_statistic_draws(alpha))
+
+
 def convergence_toward_zero(first, last, alpha, asymptotic_ratio, *, paired=True):
-    r"""Decide that a learner's error falls *toward zero* between two amounts of experience.
+    r"""Decide, by refutation, that a learner's error falls *toward zero* between two amounts
+    of experience.
 
     ``first``, ``last``: each independent run's error at the earlier and the later checkpoint.
     A learner that converges to the right point has, once its transient has decayed, a ratio
     ``last / first`` near ``asymptotic_ratio`` :math:`\rho` (from the rate at which its
     fluctuations shrink, derived by the caller); one that converges elsewhere stalls at its bias
-    and its ratio goes to 1. The statement is that the ratio is below :math:`\tau =
-    \sqrt\rho`, the geometric midpoint between the two, decided at level ``alpha`` by
-    distribution-free confidence bounds for medians (order statistics,
-    ``theory.bounds.median_confidence_interval``):
+    and its ratio goes to 1. The statement decided is that the median ratio is at most
+    :math:`\tau = \sqrt\rho`, the geometric midpoint between the two. Following the claims'
+    one rule (``docs/statistics.md``), the data *refute* it at level ``alpha`` when a
+    distribution-free confidence bound (order statistics,
+    :func:`theory.bounds.median_lower_bound`) shows the median ratio above :math:`\tau`:
 
-    * ``paired=True`` (the same run at both checkpoints): the median run's ratio, by the upper
-      end :math:`u` of a one-sided ``1 - alpha`` bound for it;
+    * ``paired=True`` (the same run at both checkpoints): the lower end :math:`\ell` of a
+      one-sided ``1 - alpha`` bound for the median run's ratio;
     * ``paired=False`` (independent estimates at the two sizes): the ratio of the medians of
-      the two errors, by :math:`u` = the upper ``1 - alpha/2`` bound of the later median over
-      the lower ``1 - alpha/2`` bound of the earlier one. A ratio of two independent errors
-      is heavy-tailed (one small error in the denominator makes it large), a ratio of medians
-      is not: with the same runs, far more power.
+      the two errors, :math:`\ell` = the lower ``1 - alpha/2`` bound of the later median over
+      the upper ``1 - alpha/2`` bound of the earlier one (a ratio of two independent errors is
+      heavy-tailed, a ratio of medians is not).
 
-    Returns ``(margin, quantities)``: margin :math:`1 - u/\tau`, and the median ratio (or
-    the ratio of the medians), ``u`` and :math:`\tau`.
+    A learner that meets the statement fails with probability at most ``alpha``; one that stalls
+    (ratio near 1) is refuted once the runs are enough for the bound to pass :math:`\tau`,
+    which the teeth tests show. Too few runs for the level is an error
+    (:func:`theory.bounds.order_statistic_draws` says how many a sampler must draw).
+
+    Returns ``(margin, quantities)``: margin :math:`1 - \ell/\tau`, and the median ratio (or
+    the ratio of the medians), :math:`\ell` and :math:`\tau`.
     """
     import numpy as np
 
-    from theory.bounds import median_confidence_interval
+    from theory.bounds import median_lower_bound, median_upper_bound
 
     first = np.asarray(first, dtype=float)
     last = np.asarray(last, dtype=float)
     if paired:
-        ratios = last / first
-        # a two-sided interval at 2 alpha has each side at level alpha
-        bound = median_confidence_interval(ratios, 2 * alpha)[1]
-        ratio = float(np.median(ratios))
+        bound = median_lower_bound(last / first, alpha)
+        ratio = float(np.median(last / first))
     else:
-        # each two-sided interval at alpha has each side at alpha / 2
-        bound = (
-            median_confidence_interval(last, alpha)[1] / median_confidence_interval(first, alpha)[0]
-        )
+        upper_first = median_upper_bound(first, alpha / 2)
+        lower_last = median_lower_bound(last, alpha / 2)
+        if upper_first > 0:
+            bound = lower_last / upper_first
+        else:  # exact at the first checkpoint already: refuted only if the later is not
+            bound = 0.0 if lower_last <= 0 else math.inf
         ratio = float(np.median(last) / np.median(first))
     threshold = math.sqrt(asymptotic_ratio)
     return 1.0 - bound / threshold, {
         "median_ratio": ratio,
-        "ratio_upper_bound": bound,
+        "ratio_lower_bound": bound,
         "threshold": threshold,
     }

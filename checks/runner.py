@@ -68,7 +68,7 @@ def run_trial(claim_id, root_seed, trial, budget, n_trials=None):
     }
     try:
         instance = claim.sample(
-            trial_rng(root_seed, claim.seed_key, trial), **claim.size(budget, n_trials)
+            trial_rng(root_seed, claim.seed_key, trial), **claim.size(budget, n_trials, trial)
         )
         outcome = claim.evaluate(instance)
         doc = outcome.to_dict()

@@ -50,8 +50,12 @@ __all__ = [
     "campi_garatti_sample_size",
     "campi_garatti_tail",
     "clopper_pearson",
+    "discounted_return_range",
     "empirical_bernstein_radius",
     "median_confidence_interval",
+    "median_lower_bound",
+    "median_upper_bound",
+    "order_statistic_draws",
 ]
 
 
@@ -128,6 +132,32 @@ def clopper_pearson(k, n, alpha):
     return lower, upper
 
 
+def discounted_return_range(step_rewards, gamma, final_rewards=()):
+    r"""``(lo, hi)``: an almost-sure range of a discounted return :math:`\sum_{t<\tau}\gamma^t
+    r_t + \gamma^{\tau-1}(\text{final})` of any length :math:`\tau \ge 1`.
+
+    Every reward of a step that does not end the episode lies among ``step_rewards``
+    (:math:`[a, b]`), the reward of the step that ends it among ``final_rewards``
+    (:math:`[c, d]`; empty when the last step pays like any other). The partial sums of
+    :math:`\gamma^t r_t` lie between :math:`\min(a, 0)/(1-\gamma)` and :math:`\max(b,
+    0)/(1-\gamma)`: zero belongs to the range because the number of steps is not fixed, and
+    with rewards of one sign a narrower range (such as :math:`[\min R, \max R]/(1-\gamma)`)
+    is *not* almost sure (a return of one step of reward :math:`\min R > 0` lies below
+    :math:`\min R/(1-\gamma)`). The final reward adds :math:`[\min(c, 0), \max(d, 0)]`."""
+    step = np.asarray(step_rewards, dtype=np.float64).ravel()
+    final = np.asarray(final_rewards, dtype=np.float64).ravel()
+    if not 0 <= gamma < 1:
+        raise InvalidArgumentError(f"gamma must be in [0, 1), got {gamma!r}")
+    for name, values in (("step_rewards", step), ("final_rewards", final)):
+        if not np.isfinite(values).all():
+            raise InvalidArgumentError(f"{name} must be finite, got {values!r}")
+    a = min(float(step.min()), 0.0) if step.size else 0.0
+    b = max(float(step.max()), 0.0) if step.size else 0.0
+    c = min(float(final.min()), 0.0) if final.size else 0.0
+    d = max(float(final.max()), 0.0) if final.size else 0.0
+    return a / (1 - gamma) + c, b / (1 - gamma) + d
+
+
 def median_confidence_interval(x, alpha):
     """Distribution-free two-sided ``1 - alpha`` confidence interval for the median of the
     distribution that the independent draws ``x`` come from: ``(x_(k), x_(n-k+1))`` with the
@@ -149,6 +179,37 @@ def median_confidence_interval(x, alpha):
             f"(the best level is {1 - 2.0 ** (1 - n):g}); draw more or raise alpha={alpha!r}"
         )
     return float(x[k - 1]), float(x[n - k])
+
+
+def order_statistic_draws(alpha):
+    """The fewest independent draws for which a one-sided distribution-free bound of a median
+    exists at level ``alpha`` (:func:`median_lower_bound`): the extreme order statistic has
+    level :math:`2^{-n}`, so :math:`n = \\lceil\\log_2(1/\alpha)\rceil`. A sampled claim
+    takes at least this many draws for the level its trial decides at, whatever ``--trials``."""
+    if not 0 < alpha < 1:
+        raise InvalidArgumentError(f"alpha must be in (0, 1), got {alpha!r}")
+    n = max(1, math.ceil(math.log2(1 / alpha)))
+    while 0.5**n > alpha:  # the logarithm's rounding
+        n += 1
+    return n
+
+
+def median_lower_bound(x, alpha):
+    """One-sided distribution-free ``1 - alpha`` lower confidence bound for the median of the
+    distribution the independent draws ``x`` come from: the median lies below it with
+    probability at most ``alpha`` (the lower end of :func:`median_confidence_interval` at
+    ``2 alpha``)."""
+    if not 0 < alpha < 0.5:
+        raise InvalidArgumentError(f"alpha must be in (0, 1/2), got {alpha!r}")
+    return median_confidence_interval(x, 2 * alpha)[0]
+
+
+def median_upper_bound(x, alpha):
+    """One-sided distribution-free ``1 - alpha`` upper confidence bound for the median (the
+    median lies above it with probability at most ``alpha``)."""
+    if not 0 < alpha < 0.5:
+        raise InvalidArgumentError(f"alpha must be in (0, 1/2), got {alpha!r}")
+    return median_confidence_interval(x, 2 * alpha)[1]
 
 
 def empirical_bernstein_radius(x, value_range, alpha):

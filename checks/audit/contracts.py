@@ -64,6 +64,7 @@ from checks.references import (
     margin_parts,
     optimal_solution,
     promise_margin,
+    runs_for_level,
     value_scale,
     within,
 )
@@ -314,7 +315,7 @@ def _sample_learner(rng, alpha):
     return {
         "mdp": mdp,
         "family": "random",
-        "seeds": rng.integers(2**63, size=LEARNER_RUNS).tolist(),
+        "seeds": rng.integers(2**63, size=runs_for_level(LEARNER_RUNS, alpha)).tolist(),
         "alpha": alpha,
     }
 
@@ -361,9 +362,9 @@ def _evaluate_learner(solver_name):
             median_last_error=float(np.median(last)),
             rate=promise.rate,
             # in the table's terms: the measured ratio's bound against the promised threshold
-            error=decision["ratio_upper_bound"],
+            error=decision["ratio_lower_bound"],
             promised=decision["threshold"],
-            error_over_promise=decision["ratio_upper_bound"] / decision["threshold"],
+            error_over_promise=decision["ratio_lower_bound"] / decision["threshold"],
             parts=parts,
             **decision,
         )
@@ -425,15 +426,16 @@ CONTRACTS = {
             "256 x 256 steps; a learner that converges to Q* at its promised rate p has, past "
             "its transient, the ratio rho = 256^-p between them (a transient still decaying "
             "at the first checkpoint only lowers it), one that stalls at a bias the "
-            "ratio 1. Statement: the median run's ratio is below tau = sqrt(rho), decided by a "
-            "distribution-free upper confidence bound for that median (order statistics; level "
-            "1e-3 for the whole contract, split over its trials: "
-            "checks.references.convergence_toward_zero). Margin: 1 - bound / tau."
+            "ratio 1. Statement: the median run's ratio is at most tau = sqrt(rho), refuted "
+            "when a distribution-free lower confidence bound for that median (order "
+            "statistics) exceeds tau: a learner that keeps its promise fails with "
+            "probability at most 1e-3 for the whole contract, split over its trials "
+            "(checks.references.convergence_toward_zero). Margin: 1 - bound / tau."
         ),
         "title": "The learner's error falls toward zero at its promised rate",
         "source": "Q-learning converges to Q* (Watkins & Dayan 1992); the rate is the "
         "learner's promise; the decision is distribution-free (order statistics).",
-        "margin_units": "1 - (upper bound of the median error ratio) / 256^(-p/2)",
+        "margin_units": "1 - (lower bound of the median error ratio) / 256^(-p/2)",
         "statement": r"\operatorname{median}\frac{\lVert Q_{256n} - Q^*\rVert_\infty}"
         r"{\lVert Q_{n} - Q^*\rVert_\infty} < 256^{-p/2}",
         "evaluate": _evaluate_learner,

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from theory.bounds import empirical_bernstein_radius
+from theory.bounds import discounted_return_range, empirical_bernstein_radius
 from theory.errors import InvalidArgumentError
 
 __all__ = ["compare_with_rollouts", "return_range", "rollout_returns"]
@@ -40,11 +40,7 @@ def return_range(env, policy, gamma):
         for probability, _, reward, done in table[s][int(a)]:
             if probability > 0:
                 (ending if done else going).append(float(reward))
-    going = going or [0.0]
-    ending = ending or [0.0]
-    lo = min(min(going), 0.0) / (1 - gamma) + min(min(ending), 0.0)
-    hi = max(max(going), 0.0) / (1 - gamma) + max(max(ending), 0.0)
-    return lo, hi
+    return discounted_return_range(going, gamma, ending)
 
 
 def rollout_returns(env, policy, gamma, episodes, *, horizon, seed):

@@ -22,7 +22,13 @@ import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_mdp_with_every_action
-from checks.references import convergence_toward_zero, margin_parts, optimal_solution, within
+from checks.references import (
+    convergence_toward_zero,
+    margin_parts,
+    optimal_solution,
+    runs_for_level,
+    within,
+)
 from solvers.options import (
     intra_option_q_learning,
     intra_option_value_iteration,
@@ -31,7 +37,7 @@ from solvers.options import (
     smdp_q_learning,
     smdp_value_iteration,
 )
-from theory.bounds import median_confidence_interval
+from theory.bounds import discounted_return_range, median_lower_bound, median_upper_bound
 from theory.options import (
     HALLWAYS,
     Option,
@@ -305,9 +311,13 @@ def model_simulation_margin(instance):
     Tolerance (Hoeffding, exact for bounded i.i.d. samples): a mean of :math:`N` samples in an
     interval of width :math:`w` is within :math:`w\sqrt{\log(2/\alpha')/(2N)}` of its
     expectation with probability at least :math:`1 - \alpha'`; the returns lie in
-    :math:`[\min R, \max R]/(1-\gamma)`, the indicators in :math:`[0, 1]`. The trial's level
-    ``alpha`` (the claim's level over its trials) is split over the :math:`1 + S` means
-    (Bonferroni), so the whole claim fails a true model with probability at most its level.
+    :math:`[\min(\min R, 0), \max(\max R, 0)]/(1-\gamma)`
+    (:func:`theory.bounds.discounted_return_range`: an option runs one step or many, so with
+    rewards of one sign the narrower :math:`[\min R, \max R]/(1-\gamma)` is not an almost-sure
+    range, and for a constant reward it has width 0), the indicators in :math:`[0, 1]`. The
+    trial's level ``alpha`` (the claim's level over its trials) is split over the :math:`1 + S`
+    means (Bonferroni), so the whole claim fails a true model with probability at most its
+    level.
     Margin: the smallest :math:`1 - |\text{mean} - \text{model}|/\text{half-width}`."""
     from solvers.options import option_model
 
@@ -318,7 +328,8 @@ def model_simulation_margin(instance):
     returns, stops = _rollouts(mdp, option, start, n, rng)
     S = mdp.n_states
     alpha = instance["alpha"] / (1 + S)
-    spread = float(mdp.R.max() - mdp.R.min()) / (1 - mdp.gamma)
+    lo, hi = discounted_return_range(mdp.R, mdp.gamma)
+    spread = hi - lo
     half = np.sqrt(np.log(2 / alpha) / (2 * n))
     reward_part = within(abs(returns.mean() - model.reward[start]), spread * half)
     p_row = model.transition[[start]].toarray()[0]
@@ -353,13 +364,30 @@ LEARNING_ALPHA = {
     ("G2", "A+H"): 1 / 4,
 }
 EARLY_EPISODES = 10
+OPTIONS_SPEEDUP = 2.5
+# the decision's runs: only their first EARLY_EPISODES episodes are learned (a seventh of a
+# whole run's steps), so that the bounds separate the speed-up of the hallway options from the
+# 1.6-1.7 of options that stop after every step (the 20 runs of the curves did not)
+DECISION_RUNS = 80
+DECIDED_SETS = ("A", "A+H")
 
 
 def sample_learning_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=1000):
     """One repetition of the rooms learning experiment: a learner seed per goal, option set and
-    run, and the trial's level."""
+    run of the learning curves (``runs`` of ``episodes`` episodes), a seed per goal, decided
+    set and run of the decision (``DECISION_RUNS`` runs of ``EARLY_EPISODES`` episodes, at
+    least as many as the trial's level needs), and the trial's level."""
     seeds = rng.integers(2**63, size=(len(LEARNING_GOALS), len(LEARNING_SETS), runs))
-    return {"runs": runs, "episodes": episodes, "seeds": seeds.tolist(), "alpha": alpha}
+    decided = runs_for_level(DECISION_RUNS, alpha / 4)
+    decision = rng.integers(2**63, size=(len(LEARNING_GOALS), len(DECIDED_SETS), decided))
+    return {
+        "runs": runs,
+        "episodes": episodes,
+        "seeds": seeds.tolist(),
+        "decision_runs": decided,
+        "decision_seeds": decision.tolist(),
+        "alpha": alpha,
+    }
 
 
 def _option_sets(domain):
@@ -374,6 +402,27 @@ def _learning_curve_episodes(episodes):
     return np.unique(np.concatenate([head, tail])).astype(np.int64)
 
 
+def _episode_steps(domain, options, goal, name, seeds, episodes):
+    """Primitive steps of every episode of SMDP Q-learning with ``options``, one row per seed
+    (the paper's settings: its step size for the goal and option set, epsilon 0.1, start in
+    the upper-left corner)."""
+    return np.array(
+        [
+            smdp_q_learning(
+                domain.mdp,
+                options,
+                episodes=episodes,
+                rng=np.random.default_rng(seed),
+                alpha=LEARNING_ALPHA[goal, name],
+                epsilon=0.1,
+                start=domain.index[START],
+                terminal=[domain.goal],
+            ).steps
+            for seed in seeds
+        ]
+    )
+
+
 def faster_with_options_margin(instance):
     r"""SMDP Q-learning on the rooms (Sutton, Precup & Singh 1999, Figure 6): ε = 0.1, the
     paper's step sizes, Q0 = 0, γ = 0.9, start in the upper-left corner, goals G1 (the east
@@ -383,44 +432,48 @@ def faster_with_options_margin(instance):
     ties to the first action a zero-initialized learner walks into the upper wall).
 
     Statement, for each goal: the median over runs of the mean primitive steps per episode in
-    the first 10 episodes is lower with A ∪ H than with A alone, decided by distribution-free
-    intervals for the two medians (order statistics, ``theory.bounds.
-    median_confidence_interval``) that do not overlap. Level: the claim has level
-    :math:`10^{-3}` as a whole, a trial decides at :math:`10^{-3}/n_{trials}`, split over its
-    four two-sided intervals (two goals × two conditions). Margin: the smaller over the goals
-    of the relative separation :math:`(\ell_A - u_{A\cup H})/u_{A\cup H}`. H alone is run for
-    the learning-curve figure (and reported), not decided on."""
+    the first 10 episodes with A ∪ H is at most 1/2.5 of that with A alone. The paper's Figure
+    6 shows the options learning much faster; the factor 2.5 is this claim's quantitative
+    reading of "much", and it is a choice, made from measurements: the rooms are one fixed
+    domain, so the two medians are fixed numbers, measured at ratios 9.2 (G1) and 3.6 (G2);
+    options that stop after every step (the loop confusing an option with its first action)
+    still act as eight directed primitive actions and speed learning up 1.6-1.7 times, so the
+    qualitative "faster" cannot see that bug, and 2.5 lies between the two. Refuted, as every
+    sampled claim is (``docs/statistics.md``), only when the data show the opposite at the
+    trial's level: a distribution-free lower bound :math:`\ell_{A\cup H}` for the median with
+    options above :math:`1/2.5` of the upper bound :math:`u_A` for the median without (order
+    statistics, ``theory.bounds.median_lower_bound`` and ``median_upper_bound``), from
+    ``DECISION_RUNS`` runs of the first 10 episodes each, independent of the runs of the
+    curves. Level: the claim has level :math:`10^{-3}` as a whole, a trial decides at
+    :math:`10^{-3}/n_{trials}`, split over its four one-sided bounds (two goals × two
+    conditions); the runs are at least what that level needs. Margin: the smaller over the
+    goals of :math:`1 - 2.5\,\ell_{A\cup H}/u_A`. H alone is run for the learning-curve
+    figure (and reported), not decided on."""
     E = instance["episodes"]
     keep = _learning_curve_episodes(E)
     q = {"runs": instance["runs"], "episodes": E, "curve_episodes": keep.tolist()}
     separations = {}
-    for (kind, goal), goal_seeds in zip(LEARNING_GOALS.items(), instance["seeds"], strict=True):
+    for (kind, goal), goal_seeds, decision_seeds in zip(
+        LEARNING_GOALS.items(), instance["seeds"], instance["decision_seeds"], strict=True
+    ):
         domain = four_rooms(goal)
-        start = domain.index[START]
         intervals, curves = {}, {}
-        for (name, options), seeds in zip(_option_sets(domain).items(), goal_seeds, strict=True):
-            steps = np.array(
-                [
-                    smdp_q_learning(
-                        domain.mdp,
-                        options,
-                        episodes=E,
-                        rng=np.random.default_rng(seed),
-                        alpha=LEARNING_ALPHA[kind, name],
-                        epsilon=0.1,
-                        start=start,
-                        terminal=[domain.goal],
-                    ).steps
-                    for seed in seeds
-                ]
-            )
-            early = steps[:, :EARLY_EPISODES].mean(axis=1)
-            intervals[name] = median_confidence_interval(early, instance["alpha"] / 4)
-            q[f"early_{kind}_{name}"] = float(np.median(early))
+        option_sets = _option_sets(domain)
+        for name, seeds in zip(option_sets, goal_seeds, strict=True):
+            steps = _episode_steps(domain, option_sets[name], kind, name, seeds, E)
             q[f"late_{kind}_{name}"] = float(np.median(steps[:, -100:].mean(axis=1)))
             curves[name] = np.percentile(steps[:, keep - 1], [25, 50, 75], axis=0).round(1).tolist()
-        lower_A, upper_AH = intervals["A"][0], intervals["A+H"][1]
-        separations[kind] = (lower_A - upper_AH) / upper_AH
+        for name, seeds in zip(DECIDED_SETS, decision_seeds, strict=True):
+            early = _episode_steps(
+                domain, option_sets[name], kind, name, seeds, EARLY_EPISODES
+            ).mean(axis=1)
+            intervals[name] = (
+                median_lower_bound(early, instance["alpha"] / 4),
+                median_upper_bound(early, instance["alpha"] / 4),
+            )
+            q[f"early_{kind}_{name}"] = float(np.median(early))
+        upper_A, lower_AH = intervals["A"][1], intervals["A+H"][0]
+        separations[kind] = 1.0 - OPTIONS_SPEEDUP * lower_AH / upper_A
         q[f"early_interval_{kind}_A"] = list(intervals["A"])
         q[f"early_interval_{kind}_A+H"] = list(intervals["A+H"])
         q[f"curves_{kind}"] = curves
@@ -430,7 +483,8 @@ def faster_with_options_margin(instance):
         margin=margin,
         quantities=q,
         tolerance=instance["alpha"],
-        tolerance_note="order-statistic intervals for the medians, four per trial",
+        tolerance_note="order-statistic bounds for the medians, four per trial, refuting a "
+        "speed-up of 2.5",
     )
 
 
@@ -442,9 +496,9 @@ INTRA_ASYMPTOTIC_RATIO = 16**-0.35
 
 def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
     return {
-        "runs": runs,
+        "runs": runs_for_level(runs, alpha),
         "episodes": episodes,
-        "seeds": rng.integers(2**63, size=runs).tolist(),
+        "seeds": rng.integers(2**63, size=runs_for_level(runs, alpha)).tolist(),
         "alpha": alpha,
     }
 
@@ -466,16 +520,17 @@ def intra_option_margin(instance):
     :math:`10Su\max(1, |Q|)/(1-\gamma)`.
 
     (b) Learning approaches it: with :math:`e` the root-mean-square error over the initiation
-    pairs after :math:`E/16` and :math:`E` episodes (and :math:`E/4`, reported), the upper
-    confidence bound :math:`u` of the median run's ratio :math:`e_E/e_{E/16}`
-    (``checks.references.convergence_toward_zero``) is below :math:`\tau = \sqrt\rho`, with
+    pairs after :math:`E/16` and :math:`E` episodes (and :math:`E/4`, reported), the median
+    run's ratio :math:`e_E/e_{E/16}` is at most :math:`\tau = \sqrt\rho`, refuted when its
+    lower confidence bound :math:`\ell` (``checks.references.convergence_toward_zero``)
+    exceeds it, with
     :math:`\rho = 16^{-0.35} = 0.38` the ratio by which the fluctuations of stochastic
     approximation (of size :math:`\sqrt{\alpha_n}` in the visits, which grow in proportion to
     the episodes under the fixed behaviour) shrink over 16 times the experience. A learner with
     a wrong target stalls at its bias, ratio near 1. The claim has level :math:`10^{-3}` as a
     whole, a trial decides at :math:`10^{-3}/n_{trials}`.
 
-    Margin: the smaller of (a) :math:`1 - \text{gap}/\text{tol}` and (b) :math:`1 - u/\tau`."""
+    Margin: the smaller of (a) :math:`1 - \text{gap}/\text{tol}` and (b) :math:`1 - \ell/\tau`."""
     domain = four_rooms(INTRA_GOAL)
     mdp, H = domain.mdp, hallway_options(domain)
     smdp = smdp_value_iteration(mdp, H)
@@ -648,8 +703,8 @@ CLAIMS = [
     Claim(
         id="smdp-q-learning-faster-with-options",
         title="SMDP Q-learning reaches the goal sooner with hallway options",
-        statement=r"\operatorname{med}\,\overline{\text{steps}}_{1..10}(A \cup H) < "
-        r"\operatorname{med}\,\overline{\text{steps}}_{1..10}(A)",
+        statement=r"\operatorname{med}\,\overline{\text{steps}}_{1..10}(A \cup H) \le "
+        r"\tfrac1{2.5}\operatorname{med}\,\overline{\text{steps}}_{1..10}(A)",
         source=SOURCE + " (rooms, Figure 6)",
         hypotheses="the four-rooms domain, goals G1 and G2, epsilon = 0.1, the paper's step "
         "sizes, Q0 = 0, start in the upper-left corner, 1000 episodes, 20 runs per condition",
@@ -685,7 +740,7 @@ CLAIMS = [
         trials=budgets(1, 3, 10),
         sizes=budgets({"runs": 20}, {"runs": 20}, {"runs": 30, "episodes": 1024}),
         level=CLAIM_LEVEL,
-        margin_units="min(1 - gap / tolerance, 1 - u / tau for the median error ratio)",
-        report_columns=[("gap", "fixed_point_gap"), ("ratio bound", "ratio_upper_bound")],
+        margin_units="min(1 - gap / tolerance, 1 - l / tau for the median error ratio)",
+        report_columns=[("gap", "fixed_point_gap"), ("ratio bound", "ratio_lower_bound")],
     ),
 ]

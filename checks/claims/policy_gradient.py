@@ -29,6 +29,7 @@ natural actor-critic's limit, :math:`G_H^{-1}\nabla\eta_H`, is derived here and 
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_mdp_with_every_action
@@ -521,14 +522,18 @@ LQR_MAX_ITER = 10_000
 VANILLA_MAX_ITER = 500
 
 
-def sample_lqr(rng):
-    """A random discounted LQR (1-3 states, 1-2 controls, gamma in {0.9, 0.95, 0.99}, policy
-    noise 0.1, 0.5 or 1, process noise 0 or 0.1 I) and a start gain near the optimum that keeps
-    the discounted system stable with margin (spectral radius at most 0.95, or halfway between
-    the optimum's and 1 when the optimum's exceeds 0.95)."""
+def sample_lqr(rng, n_states=None):
+    """A random discounted LQR (``n_states`` states, drawn from 1-3 when None; 1-2 controls,
+    gamma in {0.9, 0.95, 0.99}, policy noise 0.1, 0.5 or 1, process noise 0 or 0.1 I) and a
+    start gain near the optimum that keeps the discounted system stable with margin (spectral
+    radius at most 0.95, or halfway between the optimum's and 1 when the optimum's exceeds
+    0.95)."""
     from theory.lqr import LQR
 
-    n, m = int(rng.integers(1, 4)), int(rng.integers(1, 3))
+    n = int(rng.integers(1, 4))
+    if n_states is not None:  # the stratum, drawn above all the same to keep the stream
+        n = int(n_states)
+    m = int(rng.integers(1, 3))
     noise = float(rng.choice([0.0, 0.1])) * np.eye(n)
     lqr = LQR(
         0.7 * rng.normal(size=(n, n)),
@@ -570,6 +575,50 @@ def _stein_conditioning(lqr, K):
     return float(1 / np.linalg.svd(operator, compute_uv=False).min())
 
 
+def _steepest_ratio(lqr, K, next_K, kl):
+    r"""How close the step from ``K`` to ``next_K`` comes to the steepest first-order decrease
+    at its KL, and the tolerance of that ratio.
+
+    The step's direction :math:`\Delta = K - K'`, scaled to the average KL ``kl``
+    (:math:`\mathrm{KL}(\Delta) = c\operatorname{tr}(\Delta\Sigma\Delta^\top)`, :math:`c =
+    (1-\gamma)/(2\sigma^2)`), decreases :math:`J` to first order by :math:`\langle\nabla J,
+    \Delta\rangle\sqrt{\mathrm{kl}/\mathrm{KL}(\Delta)}`; by Cauchy-Schwarz in the metric
+    :math:`\Sigma`, no step of that KL does better than :math:`\sqrt{\mathrm{kl}/c}\,
+    \sqrt{\operatorname{tr}(\nabla J\,\Sigma^{-1}\nabla J^\top)}`, attained by the natural
+    gradient alone (up to scale). The ratio of the two is the cosine of the angle between
+    :math:`\Delta` and :math:`\nabla J\Sigma^{-1}` in that metric: computed from the gains the
+    descent actually visited and a Cholesky solve with :math:`\Sigma`, never from the direction
+    the descent reports.
+
+    Tolerance: the cosine is flat at 1, so a relative error :math:`\epsilon` of the direction
+    (in the metric) lowers it by at most :math:`\epsilon^2 \pi^2/8 \le 2\epsilon^2`. Here
+    :math:`\epsilon = \sqrt{\operatorname{cond}\Sigma}\,(\epsilon_\Delta + 2\epsilon_L)`
+    with :math:`\epsilon_\Delta = 2u(\lVert K\rVert + \lVert K'\rVert)/\lVert\Delta\rVert`
+    (the subtraction) and :math:`\epsilon_L = 100n^2u\,\kappa(1 + \gamma\lVert A_K
+    \rVert^2)` (the Stein solves of :math:`P_K` and :math:`\Sigma_K`, as in the cost-difference
+    part), plus :math:`10mn\,u\operatorname{cond}\Sigma` for the traces and the solve."""
+    value = lqr.evaluate(K)
+    gradient, Sigma = value.gradient, value.state_covariance
+    delta = K - next_K
+    c = (1 - lqr.gamma) / (2 * lqr.sigma**2)
+    achieved = float(np.sum(gradient * delta)) / np.sqrt(
+        c * float(np.trace(delta @ Sigma @ delta.T))
+    )
+    factor = scipy.linalg.cho_factor(Sigma)
+    steepest = np.sqrt(float(np.trace(gradient @ scipy.linalg.cho_solve(factor, gradient.T))))
+    ratio = achieved / (steepest / np.sqrt(c))
+    n, m = lqr.n_states, lqr.n_controls
+    cond = float(np.linalg.cond(Sigma))
+    closed = lqr.A - lqr.B @ K
+    stein = 100 * n**2 * UNIT_ROUNDOFF * _stein_conditioning(lqr, K)
+    stein *= 1 + lqr.gamma * np.linalg.norm(closed, 2) ** 2
+    subtraction = (
+        2 * UNIT_ROUNDOFF * (np.linalg.norm(K) + np.linalg.norm(next_K)) / np.linalg.norm(delta)
+    )
+    epsilon = np.sqrt(cond) * (subtraction + 2 * stein)
+    return ratio, 2 * epsilon**2 + 10 * m * n * UNIT_ROUNDOFF * cond
+
+
 def lqr_margin(instance):
     r"""Natural-gradient descent on the discounted LQR (Kakade 2001's LQR example; Fazel, Ge,
     Kakade & Mesbahi 2018) reaches the Riccati optimum, taking at every step the steepest
@@ -583,15 +632,22 @@ def lqr_margin(instance):
     \max\lVert(I - \gamma A\otimes A)^{-1}\rVert_2` over the two closed loops
     :math:`A = A - BK` (the Stein equations' amplification of their round-off; a first version
     with :math:`1/(1-\rho^2)` in its place missed a non-normal loop at :math:`\gamma = 0.99`
-    by a factor 3); (ii)
-    natural descent with a KL budget of :math:`10^{-3}` per step reaches :math:`J - J^* \le
-    10^{-6}J^*` within :math:`10^4` steps; (iii) at every iterate its full step's first-order
-    decrease :math:`-\nabla J^\top\Delta` is at least the vanilla step's of the same KL
-    (Cauchy-Schwarz in the Fisher metric, module docstring of :mod:`solvers.policy_gradient`),
-    within :math:`10\,mn\,u` of it. Vanilla descent from the same start is run and its
-    iteration count reported: fewer natural iterations is *not* asserted, because it is false
-    on some instances (2 of 60 random systems in the first measurement took 1-3 more natural
-    steps, with halvings near the optimum); the median ratio is in the claim's table.
+    by a factor 3); (ii) natural descent with a KL budget of :math:`10^{-3}` per step reaches
+    :math:`J - J^* \le 10^{-6}J^*` within :math:`10^4` steps (a sanity part: vanilla descent
+    meets it too on most instances, so it does not tell the directions apart); (iii) the part
+    that carries the weight for the direction: every step taken is the steepest first-order
+    decrease at its KL, i.e. the cosine of :func:`_steepest_ratio` (computed from the gains
+    visited and an independent solve with :math:`\Sigma_K`) is 1 within its tolerance. A
+    vanilla step scores the cosine between :math:`\nabla J` and :math:`\nabla J\Sigma^{-1}`,
+    below 1 whenever :math:`\Sigma_K` is not a multiple of the identity; with one state
+    (:math:`\Sigma_K` a scalar) the two directions coincide and nothing can tell them apart,
+    so trials are stratified over 1, 2 and 3 states. An earlier version compared the
+    descent's own record of its first-order decrease with the vanilla step's: with the
+    vanilla gradient planted as the natural one both were the same number and 6 of 6 quick
+    trials held. Vanilla descent from the same start is run and its iteration count reported:
+    fewer natural iterations is *not* asserted, because it is false on some instances (2 of 60
+    random systems in the first measurement took 1-3 more natural steps, with halvings near
+    the optimum); the median ratio is in the claim's table.
     """
     from solvers.policy_gradient import lqr_descent
 
@@ -625,14 +681,11 @@ def lqr_margin(instance):
         parts[f"cost_difference_{label}"] = within(abs(lhs - rhs), tolerance)
     gap = natural.costs[-1] - optimum.cost
     parts["natural_converges"] = within(max(gap, 0.0), LQR_TOL * optimum.cost)
-    # the vanilla step of the same KL at each natural iterate
-    steepest = []
-    for K, promised in zip(natural.gains, natural.first_order, strict=False):
-        value = lqr.evaluate(K)
-        size = lqr.average_kl(K, value.gradient)
-        vanilla_first = -np.sqrt(LQR_KL / size) * float(np.sum(value.gradient**2))
-        tolerance = 10 * m * n * UNIT_ROUNDOFF * abs(vanilla_first)
-        steepest.append(within(max(promised - vanilla_first, 0.0), tolerance))
+    steepest, cosines = [], []
+    for K, next_K in zip(natural.gains[:-1], natural.gains[1:], strict=True):
+        ratio, tolerance = _steepest_ratio(lqr, K, next_K, LQR_KL)
+        steepest.append(within(max(1.0 - ratio, 0.0), tolerance))
+        cosines.append(ratio)
     parts["steepest_first_order"] = min(steepest) if steepest else 1.0
     margin, parts = margin_parts(**parts)
     return Outcome(
@@ -647,6 +700,7 @@ def lqr_margin(instance):
             "vanilla_converged": vanilla.converged,
             "iteration_ratio": vanilla.iterations / max(natural.iterations, 1),
             "natural_halvings": natural.halvings,
+            "smallest_cosine": min(cosines) if cosines else 1.0,
             "parts": parts,
             "curves": {
                 name: _curve(np.maximum((run.costs - optimum.cost) / optimum.cost, 1e-17))
@@ -1444,7 +1498,7 @@ def lqr_estimation_margin(instance):
         )
         parts[f"{name}_error_falls"] = statement
         quantities[f"{name}_median_ratio"] = decision["median_ratio"]
-        quantities[f"{name}_ratio_upper_bound"] = decision["ratio_upper_bound"]
+        quantities[f"{name}_ratio_lower_bound"] = decision["ratio_lower_bound"]
     margin, parts = margin_parts(**parts)
     quantities["parts"] = parts
     return Outcome(
@@ -1479,6 +1533,7 @@ CLAIMS = [
         sample=sample_lqr,
         evaluate=lqr_margin,
         trials=budgets(6, 30, 100),
+        strata=({"n_states": 1}, {"n_states": 2}, {"n_states": 3}),
         margin_units="smallest of the parts' 1 - error / tolerance",
         report_columns=[
             ("natural iterations", "natural_iterations"),
@@ -1639,7 +1694,7 @@ CLAIMS = [
         report_columns=[
             ("error at n", "median_first_error"),
             ("error at 256n", "median_last_error"),
-            ("ratio bound", "ratio_upper_bound"),
+            ("ratio bound", "ratio_lower_bound"),
         ],
     ),
     Claim(

@@ -24,7 +24,13 @@ import scipy.linalg as sla
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_finite_mdp
-from checks.references import convergence_toward_zero, margin_parts, optimal_solution, within
+from checks.references import (
+    convergence_toward_zero,
+    margin_parts,
+    optimal_solution,
+    runs_for_level,
+    within,
+)
 from solvers.linear_td import (
     expected_pair_transitions,
     expected_transitions,
@@ -244,13 +250,31 @@ def infinity_contraction_margin(instance):
     )
 
 
-def _fixed_point_bound(instance):
-    mdp, pi, Phi, lam = instance["mdp"], instance["pi"], instance["Phi"], instance["lam"]
-    P, r = _policy_chain(instance)
-    d = stationary_distribution(P).d
-    theta, residual = projected_bellman_fixed_point(P, r, mdp.gamma, lam, Phi, d)
-    evaluation = mdp.evaluate(pi, full_output=True)
-    return theta, residual, evaluation, d
+def _reference_fixed_point(P, r, gamma, lam, Phi, d):
+    r"""The TD(λ) fixed point computed without :mod:`theory.td`'s projected equation: the
+    ``S``-dimensional system :math:`(I - \Pi_D L)J = \Pi_D c` of :math:`J = \Pi_D
+    T^{(\lambda)}J`, with :math:`L = \gamma(1-\lambda)(I - \gamma\lambda P)^{-1}P` and
+    :math:`c = (I - \gamma\lambda P)^{-1}r` formed densely, solved by a dense LU.
+
+    Returns ``(J, bound)`` with a proven bound on :math:`\lVert J - J^*\rVert_D`: since
+    :math:`\Pi_D T^{(\lambda)}` is a :math:`\kappa`-contraction in the D-norm,
+    :math:`\lVert J - J^*\rVert_D \le \lVert J - \Pi_D T^{(\lambda)}J\rVert_D/(1-\kappa)`;
+    the residual is recomputed from the computed :math:`\Pi_D`, :math:`L` and :math:`c`, whose
+    relative error :func:`_operator_roundoff` bounds (applied to :math:`\lVert c\rVert_\infty
+    + \lVert J\rVert_\infty`, which dominates the D-norm of the error it makes)."""
+    S, K = Phi.shape
+    Pi = projection(Phi, d)
+    resolvent = np.eye(S) - gamma * lam * P
+    c = np.linalg.solve(resolvent, r)
+    L = gamma * (1 - lam) * np.linalg.solve(resolvent, P)
+    J = np.linalg.solve(np.eye(S) - Pi @ L, Pi @ c)
+    residual = J - Pi @ (c + L @ J)
+    kappa = gamma * (1 - lam) / (1 - gamma * lam)
+    G = Phi.T @ (d[:, None] * Phi)
+    rounding = _operator_roundoff(S, K, gamma, lam, G) * (
+        float(np.abs(c).max()) + float(np.abs(J).max())
+    )
+    return J, (float(np.sqrt(d @ residual**2)) + rounding) / (1 - kappa)
 
 
 def fixed_point_bound_margin(instance):
@@ -258,29 +282,46 @@ def fixed_point_bound_margin(instance):
     \Pi_D V^\pi - V^\pi\rVert_D` for the TD(λ) fixed point :math:`\theta^*` (derivation in
     :mod:`theory.td`), with :math:`V^\pi` from a certified policy evaluation (bound :math:`b`).
 
-    Tolerance: both sides move by at most :math:`b` (resp. the factor times :math:`b`) with the
-    error of :math:`V^\pi` (:math:`\lVert\cdot\rVert_D \le \lVert\cdot\rVert_\infty` since
-    :math:`\sum d = 1`; the projection has D-norm 1); the fixed point's own error is its
-    residual in the projected equation times :math:`\lVert A^{-1}\rVert` (bounded here by the
-    residual over the smallest singular value of :math:`\Phi^\top D\Phi(1-\kappa)`), plus the
-    round-off of the norms. Refuted only beyond doubt (``_bound_margin`` of the ALP claims)."""
-    mdp, Phi, lam = instance["mdp"], instance["Phi"], instance["lam"]
-    theta, residual, evaluation, d = _fixed_point_bound(instance)
-    V, b = evaluation.V, evaluation.error_bound
+    Two parts. (i) ``statement``: the bound, with the fixed point :math:`J` of
+    :func:`_reference_fixed_point` (an ``S``-dimensional dense solve that does not pass through
+    :func:`theory.td.projected_bellman_fixed_point`, with its own proven error bound
+    :math:`e_J`). Tolerance: the left side moves by at most :math:`b + e_J`, the right by the
+    factor times :math:`b` (:math:`\lVert\cdot\rVert_D \le \lVert\cdot\rVert_\infty` since
+    :math:`\sum d = 1`; the projection has D-norm 1), plus the round-off of the norms,
+    :math:`10(S+K)u` of the value scale each. (ii) ``fixed_point``: the library's
+    :math:`\Phi\theta^*` (:func:`theory.td.projected_bellman_fixed_point`, the answer under
+    test) within :math:`e_J + \operatorname{cond}(A)\,\epsilon_{op}\,s` of :math:`J`, where
+    :math:`\epsilon_{op}` is the relative error of the assembled system
+    (:func:`_operator_roundoff`), :math:`\operatorname{cond}(A)` amplifies it through the
+    ``K x K`` solve (backward stable), and :math:`s = \max(1, \lVert V^\pi\rVert_\infty)` is
+    the value scale. Neither tolerance reads the answer under test: an earlier version let its
+    residual in the projected equation widen the slack, and a fixed point returned as
+    :math:`0.9\theta^*`, :math:`0.5\theta^*` or 0 with its own residual then held on every
+    trial. Refuted only beyond doubt (``_bound_margin`` of the ALP claims)."""
+    mdp, pi, Phi, lam = instance["mdp"], instance["pi"], instance["Phi"], instance["lam"]
+    P, r = _policy_chain(instance)
+    d = stationary_distribution(P).d
     gamma = mdp.gamma
+    theta, _ = projected_bellman_fixed_point(P, r, gamma, lam, Phi, d)
+    evaluation = mdp.evaluate(pi, full_output=True)
+    V, b = evaluation.V, evaluation.error_bound
+    J, reference_error = _reference_fixed_point(P, r, gamma, lam, Phi, d)
     factor = (1 - lam * gamma) / (1 - gamma)
     Pi = projection(Phi, d)
-    lhs = float(np.sqrt(d @ (Phi @ theta - V) ** 2))
+    lhs = float(np.sqrt(d @ (J - V) ** 2))
     rhs = factor * float(np.sqrt(d @ (Pi @ V - V) ** 2))
-    G = Phi.T @ (d[:, None] * Phi)
-    kappa = gamma * (1 - lam) / (1 - gamma * lam)
-    smallest = float(np.linalg.svd(G, compute_uv=False)[-1]) * (1 - kappa)
-    theta_error = residual / smallest * float(np.abs(Phi).max())
     scale = max(1.0, float(np.abs(V).max()))
     roundoff = 10 * (Phi.shape[0] + Phi.shape[1]) * U * scale * (1 + factor)
-    lhs_slack = b + theta_error + roundoff
+    lhs_slack = b + reference_error + roundoff
     rhs_slack = factor * b + roundoff
-    margin = ((rhs + rhs_slack) - (lhs - lhs_slack)) / scale
+    A, _ = projected_bellman_system(P, r, gamma, lam, Phi, d)
+    G = Phi.T @ (d[:, None] * Phi)
+    solve_error = np.linalg.cond(A) * _operator_roundoff(*Phi.shape, gamma, lam, G) * scale
+    fixed_point_error = float(np.sqrt(d @ (Phi @ theta - J) ** 2))
+    margin, parts = margin_parts(
+        statement=((rhs + rhs_slack) - (lhs - lhs_slack)) / scale,
+        fixed_point=within(fixed_point_error, reference_error + solve_error),
+    )
     return Outcome(
         margin=margin,
         quantities={
@@ -290,9 +331,11 @@ def fixed_point_bound_margin(instance):
             "lhs": lhs,
             "rhs": rhs,
             "ratio": lhs / rhs if rhs else 0.0,
+            "fixed_point_error": fixed_point_error,
+            "parts": parts,
         },
         tolerance=lhs_slack + rhs_slack,
-        tolerance_note="certified error of V^pi, fixed-point residual, round-off",
+        tolerance_note="certified error of V^pi and of the reference fixed point, round-off",
     )
 
 
@@ -480,7 +523,7 @@ def sample_td_runs(rng, alpha=TD_LEVEL, max_states=12, runs=TD_RUNS, steps=TD_ST
     again otherwise), the number of runs and their length, and the trial's level."""
     for _ in range(100):
         instance = sample_evaluation(rng, max_states=max_states, gammas=(0.5, 0.9))
-        instance.update(runs=runs, steps=steps, alpha=alpha)
+        instance.update(runs=runs_for_level(runs, alpha), steps=steps, alpha=alpha)
         if _mean_iteration_ratio(instance) <= TD_ASYMPTOTIC_RATIO:
             return instance
     raise RuntimeError("no instance whose mean TD iteration converges in the budget in 100 draws")
@@ -538,13 +581,14 @@ def td_lambda_margin(instance):
     time), all started at :math:`\theta = 0`; the error
     :math:`e = \lVert\Phi(\theta_t - \theta^*)\rVert_D` after :math:`t = n/256` and
     :math:`n` (and :math:`n/16`, reported). Decision
-    (``checks.references.convergence_toward_zero``): the upper confidence bound :math:`u` of
-    the median run's ratio :math:`e_n/e_{n/256}` is below :math:`\tau = \sqrt\rho`, with
+    (``checks.references.convergence_toward_zero``): the statement that the median run's ratio
+    :math:`e_n/e_{n/256}` is at most :math:`\tau = \sqrt\rho` is refuted when its lower
+    confidence bound :math:`\ell` exceeds :math:`\tau`, with
     :math:`\rho = 256^{-0.35} = 0.14` the ratio by which the fluctuations of stochastic
     approximation (of size :math:`\sqrt{\alpha_t}`) shrink over 256 times the steps; a TD
     that heads for another point stalls at its bias, ratio near 1. The claim has level
     :math:`10^{-3}` as a whole, a trial decides at :math:`10^{-3}/n_{trials}`. Margin
-    :math:`1 - u/\tau`.
+    :math:`1 - \ell/\tau`.
 
     Within the budget. The argument needs the transient to have decayed: the error of the
     expected iteration (the ODE method's mean dynamics, computed exactly) decays as
@@ -615,7 +659,7 @@ def sample_lstd_rate(rng, alpha=TD_LEVEL, max_states=12, runs=RATE_RUNS):
     """An instance of :func:`sample_evaluation` with gamma in {0.5, 0.9} and lambda 0, the
     number of runs, and the trial's level."""
     instance = sample_evaluation(rng, max_states=max_states, gammas=(0.5, 0.9))
-    instance.update(lam=0.0, runs=runs, alpha=alpha)
+    instance.update(lam=0.0, runs=runs_for_level(runs, alpha / 2), alpha=alpha)
     return instance
 
 
@@ -636,16 +680,18 @@ def lstd_rate_margin(instance):
     Test on the fitted rate: 200 independent trajectories of :math:`1024\cdot2^6 = 65536`
     steps; in each, LSTD on the first :math:`n = 1024, 2048, \dots, 65536` transitions and the
     slope :math:`\beta` of the least-squares line through :math:`(\log n, \log e_n^2)`. The
-    median run's slope gets a distribution-free two-sided interval :math:`[\ell, u]` (order
-    statistics; level :math:`10^{-3}` for the whole claim, split over the trials), which must
-    lie within :math:`(-1.5, -0.5)`: the midpoints between the exponent −1 of the
-    :math:`n^{-1/2}` rate and those of its neighbours, no convergence (0) and the rate
-    :math:`n^{-1}` (−2). An estimator with a bias stalls (slope toward 0). Starting at
+    statement: the median run's slope lies within :math:`[-1.5, -0.5]`, the midpoints between
+    the exponent −1 of the :math:`n^{-1/2}` rate and those of its neighbours, no convergence
+    (0) and the rate :math:`n^{-1}` (−2). It is refuted when a distribution-free two-sided
+    interval :math:`[\ell, u]` for the median slope (order statistics; level :math:`10^{-3}`
+    for the whole claim, split over the trials, each side at half the trial's level) lies
+    wholly outside it: :math:`\ell > -0.5` (too slow, e.g. a biased estimator) or :math:`u <
+    -1.5` (too fast). An estimator with a bias stalls (slope toward 0). Starting at
     :math:`n = 1024` keeps the pre-asymptotic part out: from :math:`n = 256` the early errors,
     dominated by nearly singular systems, made the median slope -1.27 on one instance. With one
     feature the error is a single Gaussian coordinate and :math:`\log e^2` varies most; 200
     runs keep its interval within about ±0.25 at the thorough budget's level. Margin
-    :math:`\min(-0.5 - u, \ell + 1.5)/0.5`."""
+    :math:`\min(-0.5 - \ell, u + 1.5)/0.5`."""
     mdp, pi, Phi, d = (instance[k] for k in ("mdp", "pi", "Phi", "d"))
     P, r = _policy_chain(instance)
     exact, _ = projected_bellman_fixed_point(P, r, mdp.gamma, 0.0, Phi, d)
@@ -668,7 +714,7 @@ def lstd_rate_margin(instance):
         finals.append(np.sqrt(squared[-1]))
     lower, upper = median_confidence_interval(slopes, instance["alpha"])
     return Outcome(
-        margin=min(-0.5 - upper, lower + 1.5) / 0.5,
+        margin=min(-0.5 - lower, upper + 1.5) / 0.5,
         quantities={
             "family": instance["family"],
             "n_states": Phi.shape[0],
@@ -679,8 +725,8 @@ def lstd_rate_margin(instance):
             "median_final_error": float(np.median(finals)),
         },
         tolerance=0.5,
-        tolerance_note="order-statistic interval for the median fitted slope within the "
-        "midpoints to the neighbouring rates",
+        tolerance_note="order-statistic interval for the median fitted slope, refuting when it "
+        "lies beyond a midpoint to the neighbouring rates",
     )
 
 
@@ -887,7 +933,8 @@ CLAIMS = [
         evaluate=fixed_point_bound_margin,
         trials=budgets(20, 200, 1000),
         sizes=_EVAL_SIZES,
-        margin_units="(rhs + slack - (lhs - slack)) / value scale",
+        margin_units="the smaller of (rhs + slack - (lhs - slack)) / value scale and the "
+        "fixed point's 1 - error / tolerance",
     ),
     Claim(
         id="td-matrix-positive-definite",
@@ -987,8 +1034,8 @@ CLAIMS = [
         evaluate=td_lambda_margin,
         trials=budgets(2, 6, 30),
         level=TD_LEVEL,
-        margin_units="1 - u / tau, u the upper bound of the median error ratio",
-        report_columns=[("errors", "median_errors"), ("ratio bound", "ratio_upper_bound")],
+        margin_units="1 - l / tau, l the lower confidence bound of the median error ratio",
+        report_columns=[("errors", "median_errors"), ("ratio bound", "ratio_lower_bound")],
     ),
     Claim(
         id="lspi-chain-walk-policy",

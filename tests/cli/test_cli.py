@@ -133,8 +133,15 @@ def test_kill_and_resume_loses_and_duplicates_nothing(tmp_path, sig):
         "--store",
         store,
     ]
+    # a child inherits an ignored SIGINT (pytest started as a script's background job):
+    # restore the default handler, as an interactive shell gives it
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, text=True
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=env,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     stored = _wait_for_stored_trials(store, 3, timeout=60)
     proc.send_signal(sig)

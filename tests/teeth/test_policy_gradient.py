@@ -153,6 +153,23 @@ def test_lqr_natural_gradient_preconditioned_the_wrong_way(monkeypatch, caught):
     caught("natural-gradient-lqr")
 
 
+def test_lqr_natural_gradient_replaced_by_the_vanilla_one(monkeypatch, caught):
+    """The natural gradient reported as the vanilla gradient: descent still converges, and the
+    descent's own first-order record equals the vanilla step's, so an earlier version of the
+    claim held on 6 of 6 quick trials; the cosine to the Fisher-preconditioned gradient does
+    not."""
+    import theory.lqr
+
+    original = theory.lqr.LQR.evaluate
+
+    def evaluate(self, K):
+        value = original(self, K)
+        return type(value)(**{**value.__dict__, "natural_gradient": value.gradient})
+
+    monkeypatch.setattr(theory.lqr.LQR, "evaluate", evaluate)
+    caught("natural-gradient-lqr")
+
+
 def test_lqr_optimum_of_the_undiscounted_riccati_equation(monkeypatch, caught):
     """The Riccati gain computed without the discount: not the optimum of the discounted cost."""
     import scipy.linalg

@@ -9,6 +9,7 @@ pairs each state with itself."""
 import dataclasses
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
 import checks.claims.td as td_claims
@@ -46,6 +47,25 @@ def test_fixed_point_of_td_zero_whatever_lambda(monkeypatch, caught):
 
     def fixed_point(P, r, gamma, lam, Phi, d):
         return original(P, r, gamma, 0.0, Phi, d)
+
+    monkeypatch.setattr(td_claims, "projected_bellman_fixed_point", fixed_point)
+    caught("td-fixed-point-bound")
+
+
+@pytest.mark.parametrize("shrink", [0.9, 0.5, 0.0])
+def test_fixed_point_shrunk_with_its_own_residual(monkeypatch, caught, shrink):
+    """A fixed point returned as shrink * theta*, with the residual the library computes for
+    it in the projected equation (that residual once widened the claim's slack, and all three
+    held on every quick trial)."""
+    import theory.td
+
+    original = td_claims.projected_bellman_fixed_point
+
+    def fixed_point(P, r, gamma, lam, Phi, d):
+        theta, _ = original(P, r, gamma, lam, Phi, d)
+        A, b = theory.td.projected_bellman_system(P, r, gamma, lam, Phi, d)
+        wrong = shrink * theta
+        return wrong, float(np.abs(A @ wrong - b).max())
 
     monkeypatch.setattr(td_claims, "projected_bellman_fixed_point", fixed_point)
     caught("td-fixed-point-bound")

@@ -245,3 +245,33 @@ def test_option_learners_name_bad_input():
         smdp_q_learning(mdp, options, episodes=1, rng=rng, terminal=[3], Q0=np.zeros((4, 3)))
     with pytest.raises(InvalidArgumentError, match="epsilon must be in"):
         smdp_q_learning(mdp, options, episodes=1, rng=rng, epsilon=2)
+
+
+def test_return_range_is_almost_sure_for_rewards_of_one_sign():
+    """Rewards all in [1, 2]: an option that stops after one step returns 1, below the
+    ``[min R, max R]/(1 - gamma) = [10, 20]`` once used as the Hoeffding range; a constant
+    reward gave that range width 0 (option-model-matches-simulation at seed 33 of the
+    thorough budget ended in a margin that was not finite)."""
+    from theory.bounds import discounted_return_range
+
+    gamma = 0.9
+    lo, hi = discounted_return_range([1.0, 2.0], gamma)
+    assert lo <= 1.0 and hi >= 2.0 / (1 - gamma)
+    assert (lo, hi) == (0.0, 2.0 / (1 - gamma))
+    lo, hi = discounted_return_range([-3.0, -1.0], gamma, final_rewards=[5.0])
+    assert (lo, hi) == (-3.0 / (1 - gamma), 5.0)
+    lo, hi = discounted_return_range(np.full((3, 2), 0.5), gamma)
+    assert hi - lo == 0.5 / (1 - gamma) > 0
+
+
+def test_option_model_claim_on_a_constant_reward():
+    """A constant non-zero reward: the claim's margin is finite and the statement holds."""
+    from checks.claims.options import model_simulation_margin, sample_rollouts
+    from theory.mdp import FiniteMDP
+
+    instance = sample_rollouts(np.random.default_rng(3), alpha=1e-4, rollouts=500)
+    mdp = instance["mdp"]
+    P = mdp.P.toarray().reshape(mdp.n_states, mdp.n_actions, mdp.n_states)
+    instance["mdp"] = FiniteMDP.from_dense(P, np.full(mdp.R.shape, 0.7), mdp.gamma, layout="SAS")
+    outcome = model_simulation_margin(instance)
+    assert np.isfinite(outcome.margin) and outcome.margin >= 0
