@@ -62,6 +62,8 @@ def _describe(c):
         "trials": dict(c.trials),
         "level": c.level,
         "level_text": c.level_text(),
+        "refutes": c.refutes,
+        "strata": [dict(stratum) for stratum in c.strata],
         "evaluate_doc": (c.evaluate.__doc__ or "").strip(),
     }
 

@@ -146,10 +146,15 @@ class Claim:
         trials than strata is refused.
     level : float, optional
         For a statistical claim: the probability that the claim fails although its statement
-        is true, for the *whole* claim at any number of trials. Each trial then decides at the
-        level ``level / n_trials`` (Bonferroni), passed to ``sample`` as the keyword ``alpha``
-        (:meth:`trial_level`), so the claim's false-alarm rate stays at ``level`` whatever the
-        budget.
+        is true, for the *whole* claim at any number of trials (``docs/statistics.md``). Each
+        trial then decides at the level ``level / n_trials`` (Bonferroni), passed to ``sample``
+        as the keyword ``alpha`` (:meth:`trial_level`), so the claim's false-alarm rate stays at
+        ``level`` whatever the budget.
+    refutes : str
+        For a statistical claim (required with ``level``): what the data of a trial must show
+        for it to fail, i.e. the event of probability at most its trial level under a true
+        statement. A trial fails only when the data refute the statement, never because an
+        estimate did not confirm it.
     tables, figures : callable, optional
         The claim's own report hooks, called with its records of the run (a list of trial
         dicts): ``tables(records) -> [(name, latex)]`` (each written to ``name.tex`` and input
@@ -172,6 +177,7 @@ class Claim:
     report_columns: tuple = ()
     strata: tuple = ()
     level: float | None = None
+    refutes: str = ""
     tables: Callable[[list], list] | None = None
     figures: Callable[[list, str], list] | None = None
     instance_key: str = ""
@@ -205,6 +211,11 @@ class Claim:
         if self.level is not None and not (0 < self.level < 1):
             raise InvalidArgumentError(
                 f"claim {self.id}: level must be in (0, 1), got {self.level!r}"
+            )
+        if self.level is not None and not self.refutes:
+            raise InvalidArgumentError(
+                f"claim {self.id}: a statistical claim (level={self.level!r}) must say what "
+                "its data refute (refutes=...)"
             )
 
     @property
@@ -243,7 +254,9 @@ class Claim:
         per_budget = ", ".join(
             f"{b}: {n} trials at {self.trial_level(n):.2g} each" for b, n in self.trials.items()
         )
-        return f"{self.level:g} for the whole claim ({per_budget})"
+        return (
+            f"{self.level:g} for the whole claim ({per_budget}); a trial fails when {self.refutes}"
+        )
 
 
 def verdict(expect, margins):

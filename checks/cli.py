@@ -285,6 +285,14 @@ def cmd_show(args):
     print(f"  errata:     {claim['errata'] or 'none noted'}", file=out)
     print(f"  margin:     {claim['margin_units']}", file=out)
     print(f"  level:      {claim['level_text']}", file=out)
+    if claim.get("strata"):
+        strata = "; ".join(
+            f"{i}: " + ", ".join(f"{k}={v!r}" for k, v in stratum.items())
+            for i, stratum in enumerate(claim["strata"])
+        )
+        print(
+            f"  strata:     trial t draws stratum t mod {len(claim['strata'])} ({strata})", file=out
+        )
     print("  tolerance:  " + claim["evaluate_doc"].replace("\n", "\n  "), file=out)
     if latest is None:
         print(f"  latest results: none in {args.store}", file=out)

@@ -433,6 +433,7 @@ CONTRACTS = {
             "(checks.references.convergence_toward_zero). Margin: 1 - bound / tau."
         ),
         "title": "The learner's error falls toward zero at its promised rate",
+        "refutes": "the lower confidence bound of the median error ratio exceeds 256^(-p/2)",
         "source": "Q-learning converges to Q* (Watkins & Dayan 1992); the rate is the "
         "learner's promise; the decision is distribution-free (order statistics).",
         "margin_units": "1 - (lower bound of the median error ratio) / 256^(-p/2)",
@@ -494,6 +495,7 @@ def audit_claim(claim_id):
         trials=LEARNER_TRIALS if learner else AUDIT_TRIALS,
         sizes={} if learner else AUDIT_SIZES,
         level=LEARNER_LEVEL if learner else None,
+        refutes=spec.get("refutes", ""),
         margin_units=spec.get(
             "margin_units", "1 - error / (promise + reference bounds), dimensionless"
         ),

@@ -18,7 +18,7 @@ import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_finite_mdp, random_mdp_with_every_action
-from checks.references import margin_parts, optimal_solution, within
+from checks.references import margin_parts, optimal_solution, runs_for_level, within
 from solvers.exploration import MODES, e3, e3_defaults, greedy_non_optimal_steps, r_max
 from solvers.learning import q_learning
 from theory.bounds import clopper_pearson
@@ -430,22 +430,29 @@ def e3_tables(records):
 
 
 SAMPLE_COMPLEXITY_LENGTHS = (4, 8, 12, 16, 20)
-SAMPLE_COMPLEXITY_DEGREE = 3.0
 SAMPLE_COMPLEXITY_EPSILON = 0.1
 
 
 def sample_sample_complexity(rng, alpha=LEVEL, runs=16):
-    """A sweep over RiverSwim lengths: ``runs`` seeds per length and algorithm, the known
-    threshold ``m`` (20 or 30), a budget of :math:`5mn^2` steps, and a small ``m`` (5) whose
-    runs at the middle length are reported."""
+    """A sweep over RiverSwim lengths: ``runs`` seeds per length and algorithm (at least as
+    many as the trial's level needs), the known threshold ``m`` (20 or 30), a budget of
+    :math:`5mn^2` steps, and a small ``m`` (5) whose runs at the middle length are
+    reported."""
+    m = int(rng.choice([20, 30]))
+    runs = runs_for_level(runs, _complexity_bound_level(alpha, len(SAMPLE_COMPLEXITY_LENGTHS)))
     return {
         "lengths": list(SAMPLE_COMPLEXITY_LENGTHS),
         "runs": runs,
-        "m": int(rng.choice([20, 30])),
+        "m": m,
         "small_m": 5,
         "seeds": rng.integers(2**63, size=runs).tolist(),
         "alpha": alpha,
     }
+
+
+def _complexity_bound_level(alpha, n_lengths):
+    """The level of each of the trial's one-sided bounds: two algorithms, one per length."""
+    return alpha / (2 * n_lengths)
 
 
 def _complexity_budget(m, n):
@@ -459,19 +466,24 @@ def sample_complexity_margin(instance):
     30, budget :math:`5mn^2` steps, ε = 0.1: :math:`N_n`, the number of steps whose policy is
     not ε-optimal (``ExplorationTrace.non_optimal_steps``), over independent runs.
 
-    The statement: :math:`N_n` grows polynomially, with exponent at most 3 (counting, R-max
-    tries :math:`2n` pairs ``m`` times each and reaches each in :math:`O(n)` steps:
-    :math:`O(mn^2)`, and Strehl, Li & Littman's PAC bound is quadratic in the states; the
-    observed exponent is about 1.2). Decided, per algorithm, by the two-point exponent of the
-    medians between the shortest and the longest chain, bounded above by
-    :math:`b_u = \ln(U_{n_{max}}/L_{n_{min}})/\ln(n_{max}/n_{min})` with :math:`U, L`
-    distribution-free one-sided order-statistic bounds of the medians
-    (``theory.bounds.median_confidence_interval``), :math:`b_u \le 3`; and *finiteness* within
-    the budget: at every length the upper bound of the median is below half the budget (a run
-    that never settles on an ε-optimal policy has :math:`N` near the budget). Each of the
-    :math:`2(|n| + 1)` one-sided bounds has level :math:`\alpha/(2(|n|+1))`, the trial's level
-    :math:`\alpha` (the claim's :math:`10^{-3}` split over its trials) in all. Reported, not
-    decided: the least-squares exponent of the medians over all lengths and, at the middle
+    The statement: at every length the median of :math:`N_n` is at most half the budget,
+    :math:`2.5mn^2`, so that :math:`N_n` grows polynomially, at most quadratically (counting,
+    R-max tries :math:`2n` pairs ``m`` times each and reaches each in :math:`O(n)` steps:
+    :math:`O(mn^2)`, and Strehl, Li & Littman's PAC bound is quadratic in the states). A run
+    that never settles on an ε-optimal policy has :math:`N` near the budget: that is what the
+    planted bugs do, and ε-greedy Q-learning too. Refuted (``docs/statistics.md``) when the
+    lower end :math:`L_n` of a distribution-free one-sided order-statistic bound of the median
+    (``theory.bounds.median_lower_bound``) exceeds half the budget; each of the :math:`2|n|`
+    bounds has level :math:`\alpha/(2|n|)`, the trial's level :math:`\alpha` (the claim's
+    :math:`10^{-3}` split over its trials) in all, and the runs are at least what it needs.
+    An earlier version also decided an exponent at most 3 from the medians at the shortest
+    and longest chain; the budget itself grows as :math:`n^2`, so a learner whose counts sit
+    at the budget has exponent 2 and passed it: the exponent is implied by the statement
+    above, and is reported (two-point and least-squares, about 1.2 for both algorithms), not
+    decided. The earlier version also failed a true statement at the standard budget: it
+    required the *upper* bound of the median below half the budget, which with 16 runs at
+    that level is the sample maximum, so one slow E³ run failed it. Reported, not decided,
+    too: at the middle
     length, the fraction of runs that end on a non-ε-optimal policy with ``m`` = 5 and with
     ``m`` (Clopper–Pearson intervals), and for the figure the same count for the ε-greedy
     Q-learning baseline (``solvers.learning.q_learning``, its defaults ε = 0.1, α = 0.2,
@@ -481,11 +493,11 @@ def sample_complexity_margin(instance):
     so "the number of non-ε-optimal steps falls as m grows" is not a statement this claim can
     make.
 
-    Margin: the smallest of :math:`1 - b_u/3` and :math:`1 - U_n/(\text{budget}_n/2)`."""
-    from theory.bounds import median_confidence_interval
+    Margin: the smallest over algorithms and lengths of :math:`1 - L_n/(\text{budget}_n/2)`."""
+    from theory.bounds import median_lower_bound
 
     lengths, m, seeds = instance["lengths"], instance["m"], instance["seeds"]
-    one_sided = instance["alpha"] / (2 * (len(lengths) + 1))
+    one_sided = _complexity_bound_level(instance["alpha"], len(lengths))
     parts, quantities = {}, {"m": m, "runs": len(seeds), "lengths": lengths}
     models = [river_swim(n) for n in lengths]
 
@@ -515,22 +527,21 @@ def sample_complexity_margin(instance):
             ).non_optimal_steps
 
         counts = sweep(count)
-        bounds = [median_confidence_interval(row, 2 * one_sided) for row in counts]
-        lower_first, upper_last = bounds[0][0], bounds[-1][1]
-        exponent_upper = math.log(max(upper_last, 1.0) / max(lower_first, 1.0)) / math.log(
+        lower = [median_lower_bound(row, one_sided) for row in counts]
+        medians = np.median(counts, axis=1)
+        two_point = math.log(max(medians[-1], 1.0) / max(medians[0], 1.0)) / math.log(
             lengths[-1] / lengths[0]
         )
-        medians = np.median(counts, axis=1)
         fitted = float(np.polyfit(np.log(lengths), np.log(np.maximum(medians, 1.0)), 1)[0])
-        parts[f"{name}_polynomial"] = 1.0 - exponent_upper / SAMPLE_COMPLEXITY_DEGREE
-        parts[f"{name}_finite"] = min(
-            1.0 - upper / (_complexity_budget(m, n) / 2)
-            for (_, upper), n in zip(bounds, lengths, strict=True)
+        parts[f"{name}_within_half_budget"] = min(
+            1.0 - bound / (_complexity_budget(m, n) / 2)
+            for bound, n in zip(lower, lengths, strict=True)
         )
         quantities.update(
             {
                 f"{name}_medians": medians.tolist(),
-                f"{name}_exponent_upper": exponent_upper,
+                f"{name}_median_lower_bounds": lower,
+                f"{name}_exponent_two_point": two_point,
                 f"{name}_exponent_fit": fitted,
             }
         )
@@ -556,8 +567,9 @@ def sample_complexity_margin(instance):
     return Outcome(
         margin=margin,
         quantities=quantities,
-        tolerance=SAMPLE_COMPLEXITY_DEGREE,
-        tolerance_note="order-statistic bounds of the medians (level split over the bounds)",
+        tolerance=0.5,
+        tolerance_note="order-statistic lower bounds of the medians (level split over the "
+        "bounds) against half the budget",
     )
 
 
@@ -775,6 +787,8 @@ CLAIMS = [
         evaluate=concentration_margin,
         trials=budgets(10, 50, 200),
         level=LEVEL,
+        refutes="the Clopper-Pearson lower bound of the frequency of L1 deviations beyond the "
+        "radius exceeds the claimed probability",
         margin_units="(delta - Clopper-Pearson lower bound) / delta",
         report_columns=[("violation rate", "violation_rate"), ("delta", "delta")],
     ),
@@ -821,7 +835,7 @@ CLAIMS = [
     Claim(
         id="rmax-sample-complexity-polynomial",
         title="R-max and E3 take polynomially many non-epsilon-optimal steps on RiverSwim",
-        statement=r"N_n = O(n^3),\ N_n < \text{budget}_n/2",
+        statement=r"\operatorname{med} N_n \le \text{budget}_n/2 = 2.5\,m n^2",
         source="Brafman & Tennenholtz 2002; Kearns & Singh 2002; RiverSwim from "
         "Strehl & Littman 2008",
         hypotheses="RiverSwim of length 4..20, gamma = 0.95, m = 20 or 30, epsilon = 0.1, "
@@ -832,13 +846,15 @@ CLAIMS = [
         trials=budgets(1, 2, 4),
         sizes=budgets({"runs": 16}, {"runs": 16}, {"runs": 20}),
         level=LEVEL,
-        margin_units="1 - exponent bound / 3, 1 - median bound / half budget (smallest)",
+        refutes="the order-statistic lower bound of the median non-epsilon-optimal steps exceeds "
+        "half the budget at some length, for R-max or E3",
+        margin_units="1 - (lower bound of the median) / half budget, smallest over lengths",
         report_columns=[
             ("m", "m"),
             ("R-max exponent (fit)", "r_max_exponent_fit"),
-            ("R-max exponent bound", "r_max_exponent_upper"),
+            ("R-max exponent (two-point)", "r_max_exponent_two_point"),
             ("E3 exponent (fit)", "e3_exponent_fit"),
-            ("E3 exponent bound", "e3_exponent_upper"),
+            ("E3 exponent (two-point)", "e3_exponent_two_point"),
         ],
         tables=river_tables,
         figures=river_figures,

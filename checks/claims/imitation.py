@@ -702,6 +702,8 @@ CLAIMS = [
         evaluate=cloning_margin,
         trials=budgets(6, 30, 120),
         level=CLAIM_LEVEL,
+        refutes="the Clopper-Pearson lower bound of the frequency of deviations beyond the stated"
+        " bound exceeds the claimed probability",
         margin_units="(delta - Clopper-Pearson lower bound) / delta",
         report_columns=[("violation rate", "violation_rate"), ("delta", "delta")],
     ),

@@ -824,6 +824,8 @@ CLAIMS = [
         sizes={},
         margin_units="1 - |error| / empirical-Bernstein bound (worst of 10 tests)",
         level=1e-3,
+        refutes="an empirical Bernstein interval around a sample Fisher entry excludes the exact "
+        "entry",
     ),
     Claim(
         id="natural-gradient-true-kl-limit",

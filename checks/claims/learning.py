@@ -197,6 +197,7 @@ _CONVERGENCE = dict(
     trials=budgets(2, 6, 30),
     sizes=budgets({"runs": 20}, {"runs": 20}, {"runs": 30}),
     level=LEVEL,
+    refutes="the lower confidence bound of the median error ratio exceeds its threshold tau",
     margin_units="1 - l / tau, l the lower confidence bound of the median error ratio",
     report_columns=[
         ("errors", "median_errors"),

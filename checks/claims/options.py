@@ -671,6 +671,8 @@ CLAIMS = [
         evaluate=model_simulation_margin,
         trials=budgets(6, 30, 120),
         level=CLAIM_LEVEL,
+        refutes="a Hoeffding interval around a Monte-Carlo mean (return or discounted stop) "
+        "excludes the exact option model",
         margin_units="1 - deviation / Hoeffding half-width",
     ),
     Claim(
@@ -714,6 +716,8 @@ CLAIMS = [
         trials=budgets(1, 3, 10),
         sizes=budgets({"runs": 20}, {"runs": 20}, {"runs": 30}),
         level=CLAIM_LEVEL,
+        refutes="the lower bound of the median early steps with options exceeds 1/2.5 of the "
+        "upper bound without them, for either goal",
         margin_units="relative separation of the early-steps intervals (smaller goal)",
         report_columns=[
             ("G1 early, A", "early_G1_A"),
@@ -740,6 +744,7 @@ CLAIMS = [
         trials=budgets(1, 3, 10),
         sizes=budgets({"runs": 20}, {"runs": 20}, {"runs": 30, "episodes": 1024}),
         level=CLAIM_LEVEL,
+        refutes="the lower confidence bound of the median error ratio exceeds sqrt(16^-0.35)",
         margin_units="min(1 - gap / tolerance, 1 - l / tau for the median error ratio)",
         report_columns=[("gap", "fixed_point_gap"), ("ratio bound", "ratio_lower_bound")],
     ),

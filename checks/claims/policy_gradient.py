@@ -33,7 +33,13 @@ import scipy.linalg
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_mdp_with_every_action
-from checks.references import margin_parts, optimal_solution, promise_margin, within
+from checks.references import (
+    margin_parts,
+    optimal_solution,
+    promise_margin,
+    runs_for_level,
+    within,
+)
 from solvers.policy_gradient import (
     compatible_critic,
     fisher_matrix,
@@ -729,7 +735,7 @@ def sample_plateau(rng, alpha=PLATEAU_LEVEL / 20):
     log-uniform on :math:`[10^{-3}, 10^{-1}]` (logits 0 on the other action), a KL budget
     log-uniform on :math:`[10^{-3}, 10^{-2}]`; and the trial's level."""
     starts = []
-    for _ in range(PLATEAU_STARTS):
+    for _ in range(runs_for_level(PLATEAU_STARTS, alpha)):
         switch, keep = 10 ** rng.uniform(-4, -2), 10 ** rng.uniform(-3, -1)
         starts.append(
             {
@@ -840,14 +846,16 @@ def plateau_margin(instance):
     the factor :math:`d^\pi(1)`, tiny while state 1 is rarely reached.
 
     The statement is about the median start of the family (:func:`sample_plateau`): the
-    ratio :math:`r` = vanilla's steps / natural's steps has median at least 10. Decided by the
-    lower end :math:`\ell` of a distribution-free one-sided confidence bound for the median at
-    the trial's level (order statistics of the ``PLATEAU_STARTS`` ratios,
-    :func:`theory.bounds.median_confidence_interval`); margin :math:`\ell/10 - 1`. Vanilla is
-    run to ``PLATEAU_CAP`` times natural's steps: a run that has not arrived (or has stalled:
-    its policy in state 0 underflowed to deterministic, leaving state 1 unreachable and its
-    gradient exactly 0) counts as a ratio just above the cap, which can only lower
-    :math:`\ell`. Not every start is a plateau for vanilla: in the first measurement 14 of 300
+    ratio :math:`r` = vanilla's steps / natural's steps has median at least 10. Refuted
+    (``docs/statistics.md``) when the upper end :math:`u` of a distribution-free one-sided
+    confidence bound for the median at the trial's level is below 10 (order statistics of the
+    ``PLATEAU_STARTS`` ratios, at least as many as that level needs,
+    :func:`theory.bounds.median_upper_bound`); margin :math:`u/10 - 1`. Vanilla is run to
+    ``PLATEAU_CAP`` times natural's steps: a run that has not arrived (or has stalled: its
+    policy in state 0 underflowed to deterministic, leaving state 1 unreachable and its
+    gradient exactly 0) counts as a ratio just above the cap; its true ratio is at least the
+    cap, above 10 either way, so no order statistic moves across the factor. Not every start
+    is a plateau for vanilla: in the first measurement 14 of 300
     starts, those keeping state 1 with probability above about 0.04, let vanilla arrive as fast
     as natural; the fraction below 10 is reported with its Clopper-Pearson interval.
 
@@ -857,7 +865,7 @@ def plateau_margin(instance):
     ratio counts as 0).
     """
     from solvers.policy_gradient import softmax_ascent
-    from theory.bounds import clopper_pearson, median_confidence_interval
+    from theory.bounds import clopper_pearson, median_upper_bound
     from theory.examples import plateau_pair
 
     ratios, natural_steps, vanilla_reached, stalled, agreement, runs = [], [], 0, 0, [], []
@@ -908,8 +916,8 @@ def plateau_margin(instance):
     parts = {"optimum_two_ways": min(agreement), "natural_arrives": 1.0 if all_arrived else -1.0}
     quantities = {"starts": len(instance["starts"])}
     if ratios:
-        lower = median_confidence_interval(ratios, 2 * instance["alpha"])[0]
-        parts["median_ratio"] = lower / PLATEAU_FACTOR - 1
+        upper = median_upper_bound(ratios, instance["alpha"])
+        parts["median_ratio"] = upper / PLATEAU_FACTOR - 1
         below = int(np.sum(np.asarray(ratios) < PLATEAU_FACTOR))
         # the figure shows a typical start: the one of the median ratio
         start, natural_curve, vanilla_curve, vanilla_stalled = runs[
@@ -925,7 +933,7 @@ def plateau_margin(instance):
         }
         quantities.update(
             median_ratio=float(np.median(ratios)),
-            median_ratio_lower_bound=lower,
+            median_ratio_upper_bound=upper,
             median_natural_steps=float(np.median(natural_steps)) if natural_steps else None,
             vanilla_arrived=vanilla_reached,
             vanilla_stalled=stalled,
@@ -939,7 +947,7 @@ def plateau_margin(instance):
         margin=margin,
         quantities=quantities,
         tolerance=float(PLATEAU_FACTOR),
-        tolerance_note="order-statistic lower bound of the median ratio at the trial's level",
+        tolerance_note="order-statistic upper bound of the median ratio at the trial's level",
     )
 
 
@@ -1119,18 +1127,20 @@ CHECKPOINTS = np.arange(0, POWER_ROLLOUTS + 1, 10)
 
 def sample_power(rng, alpha=POWER_LEVEL / 10):
     """``POWER_SEEDS`` independent seeds for each method's runs, and the trial's level."""
-    return {"seeds": rng.integers(2**63, size=(POWER_SEEDS, 3)).tolist(), "alpha": alpha}
+    seeds = runs_for_level(POWER_SEEDS, alpha / 4)
+    return {"seeds": rng.integers(2**63, size=(seeds, 3)).tolist(), "alpha": alpha}
 
 
-def _median_lower_bound(differences, alpha):
-    """The lower end of a distribution-free one-sided ``1 - alpha`` confidence bound for the
+def _median_upper_bound(differences, alpha):
+    """The upper end of a distribution-free one-sided ``1 - alpha`` confidence bound for the
     median of the distribution the ``differences`` come from, and a margin of that bound:
-    the bound over the median's magnitude (>= 0 iff the bound is)."""
-    from theory.bounds import median_confidence_interval
+    the bound over the median's magnitude (>= 0 iff the bound is; negative when the data
+    refute a median of at least 0)."""
+    from theory.bounds import median_upper_bound
 
-    lower = median_confidence_interval(differences, 2 * alpha)[0]
+    upper = median_upper_bound(differences, alpha)
     median = float(np.median(differences))
-    return lower, lower / max(abs(median), 1e-300)
+    return upper, upper / max(abs(median), 1e-300)
 
 
 def power_margin(instance):
@@ -1139,14 +1149,17 @@ def power_margin(instance):
     likelihood-ratio search (:mod:`solvers.policy_search`) — Kober & Peters 2011's qualitative
     claim, on this surrogate.
 
-    Over the ``POWER_SEEDS`` seeds of the trial, four statements about medians, each decided
-    by the lower end of a distribution-free one-sided confidence bound (order statistics,
-    :func:`theory.bounds.median_confidence_interval`) at a quarter of the trial's level (the
-    claim's level split over trials, then over the four): (i) the return of PoWER's final
-    weights exceeds the start's, :math:`R(\theta_{1000}) - R(\theta_0) > 0`; (ii) its trend
-    rises: the mean return of its weights over the last 100 rollouts exceeds the mean over
-    the first 100; (iii) paired by seed, :math:`R^{PoWER}_{1000} - R^{FD}_{1000} > 0`;
-    (iv) the same against the likelihood ratio. Each competitor runs with the best setting of
+    Over the ``POWER_SEEDS`` seeds of the trial (at least as many as the level needs), four
+    statements about medians, each refuted (``docs/statistics.md``) when the upper end of a
+    distribution-free one-sided confidence bound (order statistics,
+    :func:`theory.bounds.median_upper_bound`) at a quarter of the trial's level (the claim's
+    level split over trials, then over the four) is below 0: (i) the return of PoWER's final
+    weights is at least the start's, :math:`R(\theta_{1000}) - R(\theta_0) \ge 0`; (ii) its
+    trend rises: the mean return of its weights over the last 100 rollouts is at least the
+    mean over the first 100; (iii) paired by seed, :math:`R^{PoWER}_{1000} - R^{FD}_{1000}
+    \ge 0`; (iv) the same against the likelihood ratio. A PoWER whose update ignores the
+    returns (averaging every rollout, or keeping the worst) ends below the competitors, which
+    (iii) and (iv) refute (the teeth tests). Each competitor runs with the best setting of
     its grid (``FD_GRID``: perturbations per gradient and normalized step; ``LR_GRID``: search
     variance and normalized step) by its median over the same seeds — chosen in-sample, which
     favours the competitor. Margin of a part: the bound over the median's magnitude.
@@ -1199,7 +1212,7 @@ def power_margin(instance):
         ("beats_finite_differences", final - fd_final),
         ("beats_likelihood_ratio", final - lr_final),
     ):
-        bounds[name], parts[name] = _median_lower_bound(differences, alpha)
+        bounds[name], parts[name] = _median_upper_bound(differences, alpha)
     theta = runs[0].weights
     free, Phi = primitive._response
     direct = np.exp(-np.abs(primitive.goal - primitive.integrate(theta))).mean()
@@ -1221,7 +1234,7 @@ def power_margin(instance):
             "start_return": float(start[0]),
             "fd_setting": {"perturbations": fd_setting[0], "step": fd_setting[1]},
             "lr_setting": {"variance": lr_setting[0], "step": lr_setting[1]},
-            "lower_bounds": bounds,
+            "upper_bounds": bounds,
             "parts": parts,
             "curves": {
                 "rollouts": CHECKPOINTS.tolist(),
@@ -1292,7 +1305,7 @@ def sample_enac(rng, alpha=ENAC_LEVEL / 4):
     return {
         "mdp": mdp,
         "theta": rng.normal(size=(mdp.n_states, mdp.n_actions)),
-        "seeds": rng.integers(2**63, size=ENAC_RUNS).tolist(),
+        "seeds": rng.integers(2**63, size=runs_for_level(ENAC_RUNS, alpha / 2)).tolist(),
         "alpha": alpha,
     }
 
@@ -1309,9 +1322,9 @@ def enac_margin(instance):
     estimate's error falls toward zero: over ``ENAC_RUNS`` independent estimates at each
     size, the median of :math:`\lVert\hat w_{256n} - w\rVert_\infty` over the median of
     :math:`\lVert\hat w_n - w\rVert_\infty` (:math:`n = 200` episodes of :math:`H = 10`
-    steps) is below :math:`256^{-1/4}`, the geometric midpoint between a consistent
-    estimator's :math:`256^{-1/2}` and a biased one's 1, decided by distribution-free
-    confidence bounds of the two medians at the trial's level
+    steps) is at most :math:`256^{-1/4}`, the geometric midpoint between a consistent
+    estimator's :math:`256^{-1/2}` and a biased one's 1, refuted when distribution-free
+    confidence bounds of the two medians at the trial's level show the ratio above it
     (:func:`checks.references.convergence_toward_zero`, unpaired). A first version took the
     median of each run's ratio of its two errors, with 20 runs and a growth of 64: 3 of 12
     thorough trials failed on a true statement, the ratio of two independent errors being
@@ -1388,7 +1401,8 @@ def sample_lqr_estimation(rng, alpha=LQR_SAMPLE_LEVEL / 12):
     """An LQR and a start gain as for ``natural-gradient-lqr``, the seeds of the independent
     runs, and the trial's level."""
     instance = sample_lqr(rng)
-    instance.update(seeds=rng.integers(2**63, size=LQR_SAMPLE_RUNS).tolist(), alpha=alpha)
+    runs = runs_for_level(LQR_SAMPLE_RUNS, alpha / 4)  # two statements, two medians each
+    instance.update(seeds=rng.integers(2**63, size=runs).tolist(), alpha=alpha)
     return instance
 
 
@@ -1432,13 +1446,13 @@ def lqr_estimation_margin(instance):
     episodes of :math:`H = 20` steps, splits each batch into 16 blocks, and records the root
     mean square over the blocks of each block estimate's error (a consistent estimator's falls
     by :math:`64^{-1/2}` between the sizes, a biased one's tends to its bias); the ratio of the
-    median statistics at the two sizes must be below :math:`64^{-1/4}`, decided by
-    order-statistic bounds of the two medians at half the trial's level each
-    (:func:`checks.references.convergence_toward_zero`, unpaired). The blocks are there for
-    power: a first version compared one estimate's error per run (200 and 51200 episodes), and
-    with a single parameter that error is a half-normal variable, so spread out that the
-    medians' bounds failed 2 of 12 thorough trials on true instances; the root mean square of
-    16 is concentrated (a chi variable with 16 degrees of freedom).
+    median statistics at the two sizes is at most :math:`64^{-1/4}`, refuted when
+    order-statistic bounds of the two medians, at half the trial's level each statement,
+    show it above (:func:`checks.references.convergence_toward_zero`, unpaired). The blocks
+    are there for power: a first version compared one estimate's error per run (200 and 51200
+    episodes), and with a single parameter that error is a half-normal variable, so spread out
+    that the medians' bounds failed 2 of 12 thorough trials on true instances; the root mean
+    square of 16 is concentrated (a chi variable with 16 degrees of freedom).
     """
     from checks.references import convergence_toward_zero
     from solvers.policy_gradient import (
@@ -1556,10 +1570,11 @@ CLAIMS = [
         evaluate=plateau_margin,
         trials=budgets(2, 5, 20),
         level=PLATEAU_LEVEL,
+        refutes="the upper confidence bound of the median vanilla/natural step ratio is below 10",
         margin_units="smallest part: (lower bound of the median ratio) / 10 - 1",
         report_columns=[
             ("median ratio", "median_ratio"),
-            ("its lower bound", "median_ratio_lower_bound"),
+            ("its upper bound", "median_ratio_upper_bound"),
             ("natural steps", "median_natural_steps"),
             ("ratio < 10", "fraction_below_factor"),
         ],
@@ -1613,6 +1628,8 @@ CLAIMS = [
         evaluate=estimators_margin,
         trials=budgets(4, 20, 60),
         level=ESTIMATOR_LEVEL,
+        refutes="an empirical Bernstein interval around a sampled gradient component excludes the"
+        " exact gradient (with the finite-difference bound)",
         margin_units="smallest of 1 - error / bound (finite differences, each LR component)",
         report_columns=[
             ("fd error", "fd_error"),
@@ -1667,6 +1684,8 @@ CLAIMS = [
         evaluate=power_margin,
         trials=budgets(1, 3, 10),
         level=POWER_LEVEL,
+        refutes="the upper confidence bound of a median difference (final - start, late - early, "
+        "PoWER - competitor) is below 0",
         margin_units="smallest part: lower bound of the median difference / its median",
         report_columns=[
             ("PoWER", "power_median_final"),
@@ -1689,6 +1708,8 @@ CLAIMS = [
         evaluate=enac_margin,
         trials=budgets(1, 4, 12),
         level=ENAC_LEVEL,
+        refutes="the confidence bounds of the two medians show the ratio of the median errors "
+        "above 256^(-1/4)",
         margin_units="smallest part: 1 - bound / threshold (the error ratio), 1 - error / "
         "round-off bound (the exact target)",
         report_columns=[
@@ -1712,6 +1733,8 @@ CLAIMS = [
         evaluate=lqr_estimation_margin,
         trials=budgets(1, 4, 12),
         level=LQR_SAMPLE_LEVEL,
+        refutes="the confidence bounds of the two medians show the ratio of the median errors "
+        "above 64^(-1/4), for GPOMDP or eNAC",
         margin_units="smallest part: 1 - bound / threshold (error ratios), 1 - error / "
         "round-off bound (the closed forms)",
         report_columns=[

@@ -626,6 +626,8 @@ CLAIMS = [
         "assumptions; the guarantee is for the optimal sampled solution only.",
         margin_units="1 - Clopper-Pearson lower bound / delta",
         level=CLAIM_LEVEL,
+        refutes="the Clopper-Pearson lower bound of the frequency of solves violating more than "
+        "eps exceeds delta",
         tables=sample_size_tables,
     ),
     Claim(
@@ -641,6 +643,8 @@ CLAIMS = [
         sizes=budgets({"batch": 600}, {"batch": 1000}, {"batch": 2000}),
         margin_units="min(1 - lower/(d/(N+1)), upper/(d/(N+1)) - 1), worst family",
         level=CLAIM_LEVEL,
+        refutes="the Clopper-Pearson interval of the frequency of violated fresh constraints "
+        "excludes d/(N+1)",
     ),
     Claim(
         id="scenario-campi-garatti-tail",
@@ -656,6 +660,8 @@ CLAIMS = [
         sizes=budgets({"batch": 300}, {"batch": 600}, {"batch": 1000}),
         margin_units="min(1 - lower/tail, upper/tail - 1), worst family",
         level=CLAIM_LEVEL,
+        refutes="the Clopper-Pearson interval of the frequency of violations above eps excludes "
+        "the exact tail",
     ),
     Claim(
         id="scenario-fully-supported-beta",
@@ -670,6 +676,8 @@ CLAIMS = [
         sizes=budgets({"batch": 600}, {"batch": 800}, {"batch": 2000}),
         margin_units="log10(KS p-value / 1e-3); -1 if a support count differs from d",
         level=CLAIM_LEVEL,
+        refutes="a Kolmogorov-Smirnov test rejects Beta(d, N-d+1) for the sampled violation "
+        "probabilities at the trial level (or the support count is wrong)",
         tables=beta_tables,
         figures=beta_figures,
     ),

@@ -13,9 +13,10 @@ import numpy as np
 from checks.claim import Claim, Outcome, budgets
 from checks.claims.shaping import TIE_TOL
 from checks.latex import figure_input
+from checks.references import runs_for_level
 from solvers.dp import policy_iteration
 from solvers.learning import sarsa, sarsa_fixed_point
-from theory.bounds import median_confidence_interval
+from theory.bounds import median_confidence_interval, median_lower_bound, median_upper_bound
 from theory.examples import nhr_grid
 from theory.mdp import UNIT_ROUNDOFF
 
@@ -25,6 +26,8 @@ GRID_ALPHA, GRID_EPSILON = 0.2, 0.1
 GRID_CONDITIONS = (("none", 0.0), ("half_phi0", 0.5), ("phi0", 1.0))  # name, scale of Phi_0
 GRID_LEVEL = 1e-3
 GRID_AGREEMENT = 0.95
+GRID_SPEEDUP = 2
+GRID_BOUNDS = 7  # one-sided bounds per trial: four of early steps, three of agreement
 RESOLUTION_Z = 2.0
 EARLY_EPISODES, LATE_EPISODES = 10, 100
 BICYCLE_BONUS, BICYCLE_TIME_LIMIT = 3.0, 60
@@ -32,7 +35,9 @@ BICYCLE_BONUS, BICYCLE_TIME_LIMIT = 3.0, 60
 
 def sample_grid_experiment(rng, seeds=20, episodes=2000, side=10, conditions=3, alpha=GRID_LEVEL):
     """One repetition of the experiment: a learner seed per run and shaping condition (three:
-    ``GRID_CONDITIONS``; one for the non-potential variant), and the trial's level."""
+    ``GRID_CONDITIONS``; one for the non-potential variant; at least as many runs as the
+    trial's level needs), and the trial's level."""
+    seeds = runs_for_level(seeds, alpha / GRID_BOUNDS)
     return {
         "side": side,
         "episodes": episodes,
@@ -107,19 +112,24 @@ def grid_margin(instance):
     corners, run and trial counts could not be checked; this claim fixes 2000 episodes and 20 runs
     per condition).
 
-    Two statements, each decided with distribution-free confidence intervals for a median over
-    the runs (order statistics, ``theory.bounds.median_confidence_interval``). Level: the claim
-    has level :math:`10^{-3}` as a whole; a trial decides at :math:`10^{-3}/n_{trials}` and
-    splits it over its six intervals (Bonferroni): the three early-learning intervals two-sided
-    at :math:`\alpha/6` each, the three agreement bounds one-sided at :math:`\alpha/6` each
-    (with 20 runs and one trial: the 2nd and 19th of the sorted values):
+    Two statements about medians over the runs, each refuted (``docs/statistics.md``) only when
+    distribution-free one-sided confidence bounds (order statistics, ``theory.bounds.
+    median_lower_bound`` and ``median_upper_bound``) show it false. Level: the claim has level
+    :math:`10^{-3}` as a whole; a trial decides at :math:`10^{-3}/n_{trials}` and splits it over
+    its seven one-sided bounds (Bonferroni), at :math:`\alpha/7` each; the runs are at least
+    what that level needs:
 
-    (a) early learning: the median over runs of the mean steps of the first 10 episodes orders
-    as none > 0.5Φ₀ > Φ₀, with non-overlapping intervals;
+    (a) early learning: with :math:`E_c` the median over runs of the mean steps of the first 10
+    episodes under condition :math:`c`, :math:`E_{0.5\Phi_0} \le E_{none}/2` and
+    :math:`E_{\Phi_0} \le E_{0.5\Phi_0}`; refuted when the lower bound of the left side
+    exceeds the upper bound of the right. The paper shows the order none, 0.5Φ₀, Φ₀; the
+    factor 2 is this claim's quantitative reading of the first step (measured 4.9; 1.6 for the
+    second, too close to 1 for a factor), chosen so that learners that ignore the potential
+    (equal medians) are refuted, which the plain order cannot do;
 
     (b) invariance: after the last episode, every condition's greedy policy agrees with VI's
-    optimal policy on at least 95% of the 99 non-goal states (lower confidence bound of the
-    median agreement), *up to the learners' resolution*.
+    optimal policy on at least 95% of the 99 non-goal states (the median agreement; refuted
+    when its upper confidence bound is below 0.95), *up to the learners' resolution*.
 
     Resolution. Constant-step Sarsa does not converge: :math:`Q(s,a)` is an exponentially
     weighted average of its TD targets with weights :math:`\alpha(1-\alpha)^k`, whose stationary
@@ -144,8 +154,8 @@ def grid_margin(instance):
     optimal policy on 95% of states", not about shaping; the exact fixed point's greedy policy
     meets the resolution criterion on every state.
 
-    Margin: the smaller of (a) the relative separation of the intervals and (b)
-    :math:`(\text{lower bound} - 0.95)/0.05`.
+    Margin: the smallest of (a) :math:`1 - 2\ell_{0.5\Phi_0}/u_{none}` and :math:`1 -
+    \ell_{\Phi_0}/u_{0.5\Phi_0}`, (b) :math:`(\text{upper bound} - 0.95)/0.05`.
     """
     ref = _GridReference(instance["side"])
     E = instance["episodes"]
@@ -156,27 +166,27 @@ def grid_margin(instance):
         "z": RESOLUTION_Z,
         "alpha": instance["alpha"],
     }
-    intervals, lowers, curves = [], [], {}
+    level = instance["alpha"] / GRID_BOUNDS
+    intervals, uppers, curves = [], [], {}
     for (key, scale), seeds in zip(GRID_CONDITIONS, instance["seeds"], strict=True):
         phi = scale * ref.phi0
         phi[ref.goal] = 0.0
         steps, resolved, exact = ref.runs(seeds, E, potential=phi if scale else None)
         early = steps[:, :EARLY_EPISODES].mean(axis=1)
-        # six intervals per trial: two-sided at alpha/6, and lower sides at alpha/6
-        lo, hi = median_confidence_interval(early, instance["alpha"] / 6)
-        a_lo, _ = median_confidence_interval(resolved, 2 * instance["alpha"] / 6)
+        lo, hi = median_lower_bound(early, level), median_upper_bound(early, level)
+        a_hi = median_upper_bound(resolved, level)
         intervals.append((lo, hi))
-        lowers.append(a_lo)
+        uppers.append(a_hi)
         q[f"early_median_{key}"] = float(np.median(early))
         q[f"early_interval_{key}"] = [lo, hi]
         q[f"late_steps_{key}"] = float(np.median(steps[:, -LATE_EPISODES:].mean(axis=1)))
         q[f"agreement_{key}"] = float(np.median(resolved))
-        q[f"agreement_lower_{key}"] = a_lo
+        q[f"agreement_upper_{key}"] = a_hi
         q[f"exact_agreement_{key}"] = float(np.median(exact))
         curves[key] = np.percentile(steps[:, keep], [25, 50, 75], axis=0).round(1).tolist()
-    (lo0, _), (lo1, hi1), (_, hi2) = intervals
-    separation = min((lo0 - hi1) / hi1, (lo1 - hi2) / hi2)
-    agreement = (min(lowers) - GRID_AGREEMENT) / (1 - GRID_AGREEMENT)
+    (_, hi0), (lo1, hi1), (lo2, _) = intervals
+    separation = min(1 - GRID_SPEEDUP * lo1 / hi0, 1 - lo2 / hi1)
+    agreement = (min(uppers) - GRID_AGREEMENT) / (1 - GRID_AGREEMENT)
     q.update(
         separation=separation,
         optimal_steps=float(-ref.V_star[ref.start]),
@@ -189,7 +199,7 @@ def grid_margin(instance):
         margin=min(separation, agreement),
         quantities=q,
         tolerance=RESOLUTION_Z,
-        tolerance_note="order-statistic intervals, six per trial at the trial's level; "
+        tolerance_note="order-statistic bounds, seven per trial at the trial's level; "
         "two-sigma resolution of constant-step Sarsa",
     )
 
@@ -324,7 +334,7 @@ CLAIMS = [
     Claim(
         id="ng-harada-russell-grid",
         title="Shaping speeds up Sarsa on the 10x10 grid and keeps where it ends",
-        statement=r"\text{early: none} > 0.5\Phi_0 > \Phi_0;\ "
+        statement=r"\text{early: } E_{0.5\Phi_0} \le E_{none}/2,\ E_{\Phi_0} \le E_{0.5\Phi_0};\ "
         r"\hat\pi = \pi^* \text{ on} \ge 95\% \text{ of states (resolution)}",
         source="Ng, Harada & Russell 1999, ICML, section 4 (10x10 grid)",
         hypotheses="Sarsa(0), epsilon = 0.1, alpha = 0.2, gamma = 1, Q0 = 0, 2000 episodes, "
@@ -334,8 +344,8 @@ CLAIMS = [
         evaluate=grid_margin,
         trials=budgets(1, 3, 10),
         sizes=budgets({"seeds": 20}, {"seeds": 20}, {"seeds": 50}),
-        margin_units="min(relative separation of the early-steps intervals, "
-        "(lower bound of the median agreement - 0.95) / 0.05)",
+        margin_units="min(1 - 2 l_half / u_none, 1 - l_phi0 / u_half, "
+        "(upper bound of the median agreement - 0.95) / 0.05)",
         report_columns=[
             ("early, none", "early_median_none"),
             ("early, 0.5 Phi0", "early_median_half_phi0"),
@@ -345,6 +355,9 @@ CLAIMS = [
             ("exact sets, none", "exact_agreement_none"),
         ],
         level=GRID_LEVEL,
+        refutes="order-statistic bounds show the early steps out of order (0.5 Phi0 above half of"
+        " none, or Phi0 above 0.5 Phi0), or the upper bound of a median agreement below "
+        "0.95",
         family="shaping",
         tables=grid_tables,
         figures=grid_figures,

@@ -977,6 +977,8 @@ CLAIMS = [
         evaluate=lstd_rate_margin,
         trials=budgets(1, 4, 20),
         level=TD_LEVEL,
+        refutes="the order-statistic interval of the median fitted slope lies wholly above -0.5 "
+        "or wholly below -1.5",
         margin_units="distance of the median slope's interval inside (-1.5, -0.5), / 0.5",
         report_columns=[("slope", "median_slope"), ("interval", "slope_interval")],
     ),
@@ -1034,6 +1036,7 @@ CLAIMS = [
         evaluate=td_lambda_margin,
         trials=budgets(2, 6, 30),
         level=TD_LEVEL,
+        refutes="the lower confidence bound of the median error ratio exceeds sqrt(256^-0.35)",
         margin_units="1 - l / tau, l the lower confidence bound of the median error ratio",
         report_columns=[("errors", "median_errors"), ("ratio bound", "ratio_lower_bound")],
     ),

@@ -109,3 +109,22 @@ def test_r_max_sample_complexity_with_pessimistic_unknown_pairs(monkeypatch, cau
 
     monkeypatch.setattr(solvers.exploration, "_model", model)
     caught("rmax-sample-complexity-polynomial")
+
+
+def test_r_max_replaced_by_epsilon_greedy_q_learning(monkeypatch, caught):
+    """R-max's counts replaced by the ε-greedy Q-learning baseline's, which sit at the budget:
+    an earlier version decided an exponent at most 3, which counts proportional to the budget
+    (5 m n^2, exponent 2) met."""
+    from types import SimpleNamespace
+
+    def q_learning_counts(mdp, *, steps, rng, m, epsilon, audit):
+        trace = exploration_claims.q_learning(
+            mdp, episodes=1, rng=rng, start=0, max_steps=steps, record=True
+        )
+        count = exploration_claims.greedy_non_optimal_steps(
+            mdp, trace.states, trace.greedy_changes, epsilon=epsilon
+        )
+        return SimpleNamespace(non_optimal_steps=count, optimal=[False])
+
+    monkeypatch.setattr(exploration_claims, "r_max", q_learning_counts)
+    caught("rmax-sample-complexity-polynomial")
