@@ -153,7 +153,7 @@ def _within_budget(target, budget, max_horizon):
 
 
 def exact_values(budget, max_horizon):
-    from solvers.pomdp import value_iteration
+    from solvers.pomdp import PRUNE_TOL, value_iteration
     from theory.pomdp import tiger
 
     pomdp = tiger()
@@ -177,6 +177,9 @@ def exact_values(budget, max_horizon):
         "ours_seconds": float(cumulative[reached - 1]) if reached else 0.0,
         "ours_value": ours_values.get(reached),
         "ours_value_error_bound": None if certified is None else certified.value_error_bound,
+        # sizes of the sets pruned at the witness threshold PRUNE_TOL: the exact minimal sets'
+        # sizes only while no vector improves the envelope by less than it (Tiger: H <~ 20)
+        "ours_alpha_set_sizes_pruned_at": PRUNE_TOL,
         "ours_alpha_set_sizes": [len(ours.alpha_sets[H]) for H in range(1, reached + 1)],
         "pomdp_py_horizon": max(theirs, default=0),
         "pomdp_py_seconds": {H: s for H, (s, _) in theirs.items()},

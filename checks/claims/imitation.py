@@ -108,27 +108,38 @@ def condition_margin(instance):
     )
 
 
-def sample_lp_instance(rng):
+PENALTY_REGIMES = {"zero": (0.0, 0.0), "below": (0.1, 0.97), "above": (1.03, 1.5)}
+
+
+def sample_lp_instance(rng, regime=None):
     """Random transitions, a true state reward, its optimal policy as the expert, and a
-    penalty: 0, or a random share of the threshold above which the program returns R = 0."""
+    penalty as a share of the threshold above which the program returns R = 0: in the
+    ``regime`` "zero" (no penalty), "below" or "above" the threshold (``PENALTY_REGIMES``; the
+    claim's strata), drawn at random when None."""
     mdp = _random_transitions(rng, max_states=12)
     R = rng.normal(size=mdp.n_states)
     expert = optimal_solution(mdp.with_state_reward(R)).policy
+    if regime is None:
+        regime = str(rng.choice(list(PENALTY_REGIMES), p=[0.3, 0.45, 0.25]))
+    low, high = PENALTY_REGIMES[regime]
     return {
         "mdp": mdp,
         "R_true": R,
         "expert": expert,
-        "penalty_share": 0.0 if rng.random() < 0.3 else float(rng.uniform(0.1, 1.5)),
+        "regime": regime,
+        "penalty_share": float(rng.uniform(low, high)) if high else 0.0,
     }
 
 
 def _solved_irl(instance):
-    """The program on both HiGHS and Clarabel at the instance's penalty."""
+    """The threshold (and its LP's certified error), and the program on both HiGHS and
+    Clarabel at the instance's penalty."""
     mdp, expert = instance["mdp"], instance["expert"]
-    threshold, _ = irl_penalty_threshold(mdp, expert)
+    threshold, threshold_lp = irl_penalty_threshold(mdp, expert)
     penalty = instance["penalty_share"] * threshold
     return (
         threshold,
+        threshold_lp.optimum_error_bound,
         penalty,
         {
             backend: irl_lp(mdp, expert, penalty=penalty, backend=backend)
@@ -150,10 +161,25 @@ def lp_expert_margin(instance):
     reaches the same optimum, within the two certified ``optimum_error_bound`` (the reward itself
     need not be unique).
 
-    Margin: the smallest of the three parts."""
+    The expert's optimality alone is what the program's constraints say, and :math:`\hat R = 0`
+    meets it (it did in 24 of 100 trials): two more parts hold the optimum to what the program
+    promises, through computations outside it. (iv) ``objective_from_reward``: the reported
+    objective equals :math:`\sum_s\min_{a \ne \pi_E(s)}G(s, a) - \lambda\lVert\hat
+    R\rVert_1` with :math:`G` recomputed from :math:`\hat R` by
+    :func:`theory.irl.optimality_condition` (a certified policy evaluation, not the LP's
+    :math:`V` or :math:`t`), within the optimum's certificate plus :math:`S` times the
+    condition's error bound and :math:`\lambda S\rho`. (v) ``value_from_threshold``: the
+    program's value is :math:`\max(0, \max_R f(R) - \lambda\lVert R\rVert_1)` over the box
+    (module docstring of :mod:`solvers.imitation`); the threshold LP's maximizer :math:`R_1`
+    (:math:`\lVert R_1\rVert_1 \le 1`, :math:`f(R_1) = \lambda^*`) scaled into the box gives
+    value :math:`\ge \lambda^* - \lambda` below the threshold, and the value is 0 at or above
+    it: checked within the two programs' certificates. A reward of 0 below the threshold
+    fails (v).
+
+    Margin: the smallest of the five parts."""
     mdp = instance["mdp"]
     gamma = mdp.gamma
-    threshold, penalty, results = _solved_irl(instance)
+    threshold, threshold_certificate, penalty, results = _solved_irl(instance)
     highs = results["highs"]
     rho = highs.lp.primal_residual
     model = mdp.with_state_reward(highs.R)
@@ -170,10 +196,25 @@ def lp_expert_margin(instance):
     agreement_tol = (
         results["highs"].lp.optimum_error_bound + results["clarabel"].lp.optimum_error_bound
     )
+    condition = optimality_condition(mdp, instance["expert"], highs.R)
+    compared = np.isfinite(condition.G).any(axis=1)
+    separation = float(np.nanmin(condition.G[compared], axis=1).sum()) if compared.any() else 0.0
+    recomputed = separation - penalty * float(np.abs(highs.R).sum())
+    S = mdp.n_states
+    certificate = highs.lp.optimum_error_bound
+    objective_tol = certificate + S * condition.error_bound + penalty * S * rho
+    threshold_tol = certificate + threshold_certificate
+    promised = max(0.0, threshold - penalty)
+    if penalty < threshold:
+        value_part = within(max(0.0, promised - highs.objective), threshold_tol)
+    else:
+        value_part = within(abs(highs.objective), threshold_tol)
     margin, parts = margin_parts(
         expert_optimal=within(max(0.0, gap), tol),
         lp_promise=1.0 - rho / (LP_ACCURACY * scale),
         backends_agree=within(agreement, agreement_tol),
+        objective_from_reward=within(abs(recomputed - highs.objective), objective_tol),
+        value_from_threshold=value_part,
     )
     return Outcome(
         margin=margin,
@@ -215,17 +256,21 @@ def sample_unidentified(rng):
 
 def unidentified_margin(instance):
     r"""The statement refuted: *the rewards under which the expert is optimal are the positive
-    multiples of the true one* (the reward would then be recoverable from the policy up to
-    scale). Three other rewards make the expert optimal on every instance:
-    :math:`R = 0`; :math:`R + c` (a constant, :math:`c = 1`); and the potential-shaped
-    state-action reward :math:`R(s) + \gamma\sum_{s'}P(s' \mid s, a)\Phi(s') - \Phi(s)` with a
-    random :math:`\Phi` (Ng, Harada & Russell: shaping keeps the optimal policies; the
-    ``shaping`` family's claims). Each is verified, not assumed: the expert's suboptimality
-    under it, by certified policy iteration, is within the solves' bounds. A verified candidate
-    that is not a positive multiple (:math:`1 - \cos > 10^{-9}`) refutes the statement.
+    multiples of the true one, up to a constant shift* (the reward would then be recoverable
+    from the policy up to the degeneracies every IRL method admits). The refuting candidate is
+    the potential-shaped state-action reward :math:`R(s) + \gamma\sum_{s'}P(s' \mid s, a)
+    \Phi(s') - \Phi(s)` with a random, non-constant :math:`\Phi` (Ng, Harada & Russell:
+    shaping keeps the optimal policies; the ``shaping`` family's claims): verified, not
+    assumed, by the expert's suboptimality under it (certified policy iteration), within the
+    solves' bounds; and non-degenerate: :math:`1 - \cos > 10^{-9}` between the two rewards
+    after each is centred (its mean over the pairs removed), so neither a positive multiple nor
+    a shift of the true reward. :math:`R = 0` and :math:`R + 1` also make the expert optimal
+    and are verified and reported, but decide nothing: they are the degeneracies the statement
+    allows (an earlier version let :math:`R = 0` refute it, with margin exactly −1 on every
+    instance).
 
-    Margin: minus the largest :math:`1 - \cos` among the verified candidates (+1 if none is
-    verified: the statement would stand on this instance)."""
+    Margin: minus the shaped reward's centred :math:`1 - \cos` when verified, +1 if it is not
+    (the statement would stand on this instance)."""
     from theory.shaping import potential_shaping
 
     mdp, R, expert = instance["mdp"], instance["R_true"], instance["expert"]
@@ -236,24 +281,24 @@ def unidentified_margin(instance):
         "shaped": potential_shaping(true_model, instance["potential"]),
     }
     verified, gaps = {}, {}
-    reference = true_model.R
+    reference = true_model.R - true_model.R.mean()
     for name, model in candidates.items():
         exact = optimal_solution(model)
         expert_value = model.evaluate(expert, full_output=True)
         suboptimality = float((exact.V - expert_value.V).max())
         tol = exact.value_error_bound + expert_value.error_bound
         verified[name] = suboptimality <= tol
-        gaps[name] = _direction_gap(model.R, reference)
-    refuting = [gaps[name] for name in candidates if verified[name] and gaps[name] > 1e-9]
+        gaps[name] = _direction_gap(model.R - model.R.mean(), reference)
+    refutes = verified["shaped"] and gaps["shaped"] > 1e-9
     return Outcome(
-        margin=-max(refuting) if refuting else 1.0,
+        margin=-gaps["shaped"] if refutes else 1.0,
         quantities={
             "n_states": mdp.n_states,
             "verified": verified,
-            "direction_gaps": gaps,
+            "centred_direction_gaps": gaps,
         },
         tolerance=1e-9,
-        tolerance_note="certified suboptimality of the expert under each candidate",
+        tolerance_note="certified suboptimality of the expert under the shaped reward",
     )
 
 
@@ -643,13 +688,14 @@ CLAIMS = [
         sample=sample_lp_instance,
         evaluate=lp_expert_margin,
         trials=budgets(12, 100, 400),
+        strata=tuple({"regime": regime} for regime in PENALTY_REGIMES),
         margin_units="1 - suboptimality / tolerance (smallest part)",
         report_columns=[("penalty", "penalty"), ("|R|", "reward_norm"), ("gap", "backend_gap")],
     ),
     Claim(
         id="irl-recovers-unique-reward",
         title="The expert's policy determines its reward up to scale",
-        statement=r"G(R') \ge 0 \Rightarrow R' = cR,\ c > 0",
+        statement=r"G(R') \ge 0 \Rightarrow R' = cR + b,\ c > 0",
         source=SOURCE + " (degeneracy); Ng, Harada & Russell 1999 (shaping)",
         hypotheses="drops any prior on the reward: R = 0, R + c and potential-shaped rewards "
         "make the same policy optimal",
@@ -657,7 +703,7 @@ CLAIMS = [
         sample=sample_unidentified,
         evaluate=unidentified_margin,
         trials=budgets(10, 60, 250),
-        margin_units="- (1 - cos) of the farthest verified candidate",
+        margin_units="- (1 - cos) of the centred shaped reward against the centred true one",
     ),
     Claim(
         id="irl-grid-recovers-reward-shape",

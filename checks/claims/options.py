@@ -117,9 +117,11 @@ def sample_hallway_goal(rng):
 
 def two_iterations_margin(instance):
     r"""With hallway options only and the goal in a hallway, two sweeps of SMDP value iteration
-    from :math:`V_0 = 0` give every non-goal state a positive value and a greedy option policy
-    that is optimal among option policies (its exact value equals the fixed point
-    :math:`V^*_H`), while two sweeps with the primitive actions leave every state more than two
+    from :math:`V_0 = 0` give every non-goal state a positive value :math:`V_2`, and the option
+    policy greedy for :math:`V_2` is optimal among option policies (its exact value equals the
+    fixed point :math:`V^*_H`; the values themselves are not yet accurate: an option started in
+    a hallway stops there after a slip, so :math:`V_2` is off by up to 12 % of the maximum),
+    while two sweeps with the primitive actions leave every state more than two
     steps from the goal at 0 (their support grows by one cell per sweep).
 
     Tolerance for optimality: the fixed point's certified bound plus the round-off of the
@@ -129,7 +131,8 @@ def two_iterations_margin(instance):
     mdp, H = domain.mdp, hallway_options(domain)
     fixed = smdp_value_iteration(mdp, H)
     two = smdp_value_iteration(mdp, H, sweeps=2)
-    greedy_value = option_policy_value(mdp, H, two.option)
+    # a sweep's option is greedy for the values it started from: greedy(V_2) is the third's
+    greedy_value = option_policy_value(mdp, H, smdp_value_iteration(mdp, H, sweeps=3).option)
     S = mdp.n_states
     non_goal = np.arange(S) != domain.goal
     tol = fixed.value_error_bound + 10 * S * np.finfo(float).eps * max(
@@ -149,6 +152,7 @@ def two_iterations_margin(instance):
             "family": instance["family"],
             "valued_after_two_options": int((two.V > 0).sum()),
             "valued_after_two_primitives": int((primitive.V > 0).sum()),
+            "value_error_after_two": float(np.abs(two.V - fixed.V).max() / fixed.V.max()),
             "margin_parts": parts,
         },
         tolerance=tol,

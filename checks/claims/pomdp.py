@@ -34,6 +34,7 @@ import numpy as np
 from checks.claim import Claim, Outcome, budgets
 from checks.references import margin_parts, within
 from solvers.pomdp import (
+    PRUNE_TOL,
     belief_tree_value,
     best_memoryless,
     pbvi,
@@ -649,6 +650,7 @@ def tiger_tables(records):
             rows=rows,
             gamma=0.95,
             accuracy=0.85,
+            tau=format(PRUNE_TOL, ".0e"),
             horizon=result.horizon,
             change=format(result.change, ".3g"),
             bound=format(result.value_error_bound, ".3g"),

@@ -227,26 +227,51 @@ def sample_infinity_expansion(rng, max_states=8):
 
 
 def infinity_contraction_margin(instance):
-    r"""Statement under test: :math:`\Pi_D T_\pi` is a non-expansion in the sup norm, i.e. the
-    linear part :math:`L = \Pi_D\gamma P_\pi` has :math:`\lVert L\rVert_\infty \le 1`. The
-    sign vector :math:`x` of :math:`L`'s largest row has :math:`\lVert x\rVert_\infty = 1` and
-    :math:`\lVert Lx\rVert_\infty = \lVert L\rVert_\infty`, an actual expansion. Margin
-    :math:`1 - \lVert Lx\rVert_\infty` plus the round-off of :math:`L`
-    (:func:`_operator_roundoff`); expected negative."""
-    P, _ = _policy_chain(instance)
+    r"""Statement under test: :math:`\Pi_D T_\pi` is a non-expansion in the sup norm,
+    :math:`\lVert\Pi_D T_\pi U - \Pi_D T_\pi V\rVert_\infty \le \lVert U - V\rVert_\infty`.
+
+    The pair: a random :math:`V` and :math:`U = V + x`, with :math:`x` the sign vector of the
+    largest row of the linear part :math:`L = \Pi_D\gamma P_\pi` (the sampler kept the
+    instance because :math:`\lVert L\rVert_\infty > 1.05`; that selection is all ``L`` is
+    used for). The expansion is then measured by applying the operator itself, the model's
+    :math:`T_\pi J = r_\pi + \gamma P_\pi J` (its own policy matrix and reward) followed by
+    the projection, :math:`\lVert\Pi_D T_\pi U - \Pi_D T_\pi V\rVert_\infty` with
+    :math:`\lVert U - V\rVert_\infty = 1`: a consequence computed without ``L``, so an
+    expansion that ``L`` claims and the operator does not show is not counted (an earlier
+    version recomputed the sampler's own norm). Tolerance: the round-off of the two
+    applications, the operator-roundoff model of :func:`_operator_roundoff` times the size of
+    the terms, :math:`\lVert r_\pi\rVert_\infty + \gamma\lVert U\rVert_\infty +
+    \gamma\lVert V\rVert_\infty`, over each application. Margin :math:`1 - \text{expansion}
+    + \text{tol}`; expected negative."""
+    P, r = _policy_chain(instance)
     d, Phi = instance["d"], instance["Phi"]
     gamma = instance["mdp"].gamma
-    L = _linear_part(P, gamma, 0.0, projection(Phi, d))
+    Pi = projection(Phi, d)
+    L = _linear_part(P, gamma, 0.0, Pi)
     i = int(np.abs(L).sum(axis=1).argmax())
     x = np.sign(L[i])
-    expansion = float(np.abs(L @ x).max())
+    V = np.random.default_rng(instance["seed"]).normal(size=P.shape[0])
+    U = V + x
+    mdp, pi = instance["mdp"], instance["pi"]
+    P_pi, r_pi = mdp.policy_matrix(pi), mdp.policy_reward(pi)
+
+    def projected_bellman(J):
+        return Pi @ (r_pi + gamma * (P_pi @ J))
+
+    expansion = float(np.abs(projected_bellman(U) - projected_bellman(V)).max())
     G = Phi.T @ (d[:, None] * Phi)
-    tol = expansion * _operator_roundoff(*Phi.shape, gamma, 0.0, G)
+    terms = float(np.abs(r_pi).max()) + gamma * (float(np.abs(U).max()) + float(np.abs(V).max()))
+    tol = 2 * _operator_roundoff(*Phi.shape, gamma, 0.0, G) * terms * float(np.abs(Pi).sum(1).max())
     return Outcome(
         margin=1 - expansion + tol,
-        quantities={"family": instance["family"], "n_states": P.shape[0], "expansion": expansion},
+        quantities={
+            "family": instance["family"],
+            "n_states": P.shape[0],
+            "expansion": expansion,
+            "norm_of_linear_part": float(np.abs(L).sum(axis=1).max()),
+        },
         tolerance=tol,
-        tolerance_note="round-off of the operator",
+        tolerance_note="round-off of two applications of the projected operator",
     )
 
 

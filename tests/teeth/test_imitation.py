@@ -43,6 +43,24 @@ def test_irl_program_with_the_transposed_policy_matrix(monkeypatch, caught):
     caught("irl-lp-expert-optimal")
 
 
+def test_irl_program_whose_reward_is_always_zero(monkeypatch, caught):
+    """R = 0 with objective 0 whatever the penalty: the expert is optimal for it (every policy
+    is), the backends agree, and the LP's residual is nil, so the three original parts held;
+    below the threshold the program's value is at least lambda* - lambda > 0."""
+    import dataclasses
+
+    import checks.claims.imitation as imitation_claims
+
+    original = imitation_claims.irl_lp
+
+    def zero(mdp, expert_policy, **kwargs):
+        result = original(mdp, expert_policy, **kwargs)
+        return dataclasses.replace(result, R=0 * result.R, V=0 * result.V, objective=0.0)
+
+    monkeypatch.setattr(imitation_claims, "irl_lp", zero)
+    caught("irl-lp-expert-optimal")
+
+
 def test_irl_program_penalizing_r_instead_of_its_absolute_value(monkeypatch, caught):
     original = solvers.imitation.irl_program
 
