@@ -418,12 +418,21 @@ def apprenticeship_margin(instance):
     r"""Abbeel & Ng's projection method (``solvers.imitation.projection_method``) with exact
     feature expectations, two statements:
 
-    (a) *its progress bound* (derived in ``solvers.imitation``): at every iteration
-    :math:`\lVert w_{i+1}\rVert^2 \le \lVert w_i\rVert^2 - \max(0, \lVert w_i\rVert^2 -
-    \delta_i)^2/D^2`, :math:`D = \sqrt k/(1-\gamma)`, :math:`\delta_i` the certified
-    suboptimality of :math:`\pi_i` for its reward (policy iteration's bound, through the start
-    distribution), so it stops within :math:`D^2/\varepsilon^2` iterations (checked too). The
-    paper's bound is O(·) and was not read.
+    (a) *its progress bound* (derived in ``solvers.imitation``), in its per-step form: at every
+    iteration :math:`\lVert w_{i+1}\rVert^2 \le \lVert w_i\rVert^2 - \max(0, \lVert
+    w_i\rVert^2 - \delta_i)^2/\lVert s_i\rVert^2`, :math:`s_i = \mu_i - \bar\mu_{i-1}`,
+    :math:`\delta_i` the certified suboptimality of :math:`\pi_i` for its reward (policy
+    iteration's bound, through the start distribution): the projection removes
+    :math:`(w_i^\top s_i)^2/\lVert s_i\rVert^2` exactly and :math:`w_i^\top s_i \ge
+    \lVert w_i\rVert^2 - \delta_i`. The :math:`\bar\mu_{i-1}` are replayed here from the
+    policies' feature expectations; the distances are the method's. An earlier version used
+    :math:`D^2 \ge \lVert s_i\rVert^2` (:math:`D = \sqrt k/(1-\gamma)`) in the denominator:
+    so loose that its margin was 1.0 on every trial; a plan that is not optimal for
+    :math:`w_i`, or a projection that does not project, now shows (the teeth tests). The
+    margin is the share of each step's decrease that the bound does not account for, 0 when
+    the bound is attained. Reported with it, not decided (a sanity part: it exceeds the
+    iterations used by three orders of magnitude): the iteration count against
+    :math:`D^2/\varepsilon^2`. The paper's bound is O(·) and was not read.
 
     (b) *matching the features matches the values* (attained, as Cauchy–Schwarz is, in the
     worst direction: a part near 0 there is the bound's tightness, not a near miss): the
@@ -435,7 +444,9 @@ def apprenticeship_margin(instance):
     of every policy under the reward :math:`w^\top\phi` (forward solves), not from the feature
     expectations (transposed ones).
 
-    Tolerances: (a) :math:`10u(\lVert w_i\rVert^2 + D^2)` of round-off; (b) the evaluations'
+    Tolerances: (a) :math:`10ku(\lVert w_i\rVert^2 + \lVert s_i\rVert^2)(1 + \lVert w_i
+    \rVert^2/\lVert s_i\rVert^2)` of round-off (the replayed projection and the guaranteed
+    decrease's division by :math:`\lVert s_i\rVert^2`); (b) the evaluations'
     bounds, and :math:`d`'s from the feature expectations' bounds (:math:`\sqrt k` times the
     mixture's and the expert's entrywise bounds, times :math:`\lVert w\rVert_2`). The
     accuracy :math:`\varepsilon` is a share (0.1, 0.03, 0.01) of the first policy's distance;
@@ -456,11 +467,24 @@ def apprenticeship_margin(instance):
     u = np.finfo(float).eps
     d2 = result.distances**2
     progress = 1.0
+    mubar = result.mus[0].copy()  # the projections replayed from the policies' expectations
     for i in range(1, d2.size):
         delta = result.plan_error_bounds[i]  # the policy's certified gap for its reward
-        allowed = d2[i - 1] - max(0.0, d2[i - 1] - delta) ** 2 / D**2
-        tol = 10 * u * (d2[i - 1] + D**2)
-        progress = min(progress, 1.0 - max(0.0, d2[i] - allowed) / (allowed + tol))
+        step = result.mus[i] - mubar
+        length2 = float(step @ step)
+        required = max(0.0, d2[i - 1] - delta)  # what w_i's optimal plan guarantees of w_i's
+        if length2 == 0:  # no step at all, which an optimal plan makes only when nothing is
+            progress = min(progress, 1.0 if required == 0 else -1.0)
+            continue
+        guaranteed = required**2 / length2
+        tol = 10 * k * u * (d2[i - 1] + length2) * (1 + d2[i - 1] / length2)
+        decrease = d2[i - 1] - d2[i]
+        if guaranteed > tol:  # the share of the actual decrease that the bound guarantees
+            if decrease > 0:
+                progress = min(progress, 1.0 - (guaranteed - tol) / decrease)
+            else:
+                progress = min(progress, -min(1.0, (guaranteed - tol) / d2[i - 1]))
+        mubar = mubar + float(step @ (mu_E - mubar)) / length2 * step
     iterations = d2.size - 1
     iteration_part = 1.0 - iterations / max(1.0, np.ceil(D**2 / epsilon**2))
     coefficients = result.coefficients
@@ -486,7 +510,7 @@ def apprenticeship_margin(instance):
         d_error = np.sqrt(k) * (coefficients @ result.mu_errors + mu_E_error)
         allowed = (d + d_error) * np.linalg.norm(w) + bound + expert.error_bound
         matching = min(matching, 1.0 - gap / allowed)
-    margin, parts = margin_parts(progress=progress, iterations=iteration_part, matching=matching)
+    margin, parts = margin_parts(progress=progress, matching=matching)
     return Outcome(
         margin=margin,
         quantities={
@@ -496,6 +520,7 @@ def apprenticeship_margin(instance):
             "epsilon": epsilon,
             "iterations": iterations,
             "iteration_bound": float(np.ceil(D**2 / epsilon**2)),
+            "iteration_bound_share_used": 1.0 - iteration_part,
             "final_distance": float(result.distances[-1]),
             "converged": result.success,
             "mixture": mixture_kind,

@@ -2,6 +2,9 @@
 of (I - gamma P)^-1 R), an IRL program whose value equations use the transposed policy matrix,
 and a penalty on R instead of |R|."""
 
+import inspect
+
+import numpy as np
 import scipy.sparse as sp
 
 import solvers.imitation
@@ -96,7 +99,6 @@ def test_projection_method_with_undiscounted_feature_expectations(monkeypatch, c
 
 def test_behavioural_cloning_normalized_over_states(monkeypatch, caught):
     """counts / counts.sum(axis=0): each action's visits spread over the states."""
-    import numpy as np
 
     import checks.claims.imitation as imitation_claims
 
@@ -110,3 +112,28 @@ def test_behavioural_cloning_normalized_over_states(monkeypatch, caught):
 
     monkeypatch.setattr(imitation_claims, "behavioural_cloning", cloning)
     caught("behavioural-cloning-recovers-expert")
+
+
+def _patched_projection(monkeypatch, old, new):
+    """``projection_method`` with ``old`` replaced by ``new`` in its source."""
+    import checks.claims.imitation as imitation_claims
+
+    source = inspect.getsource(solvers.imitation.projection_method)
+    assert old in source
+    namespace = dict(vars(solvers.imitation))
+    exec(compile(source.replace(old, new), solvers.imitation.__file__, "exec"), namespace)
+    monkeypatch.setattr(solvers.imitation, "projection_method", namespace["projection_method"])
+    monkeypatch.setattr(imitation_claims, "projection_method", namespace["projection_method"])
+
+
+def test_projection_method_with_half_steps(monkeypatch, caught):
+    """theta halved: the iterate stops half-way to the projection, and each step removes a
+    quarter less than the exact projection does. (A planner that forgets the future, or always
+    takes the first action, fails the progress part as well, on 11 of 12 quick trials, but
+    never converges: 2000 iterations a trial, two minutes, too slow for a test.)"""
+    _patched_projection(
+        monkeypatch,
+        "mubar = mubar + theta * step",
+        "theta = theta / 2\n        mubar = mubar + theta * step",
+    )
+    caught("apprenticeship-feature-matching-bound")
