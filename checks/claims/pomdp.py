@@ -160,6 +160,41 @@ def _posterior_by_enumeration(pomdp, actions, observations):
     return weights / weights.sum()
 
 
+def _history_tree_value(pomdp, history, horizon):
+    r"""The optimal ``horizon``-step value-to-go after ``history`` (pairs ``(a, o)``) by the
+    history-tree recursion, without a belief: every hidden state sequence consistent with the
+    history is kept with its joint probability :math:`p(s_{0:t}, o_{1:t} \mid a_{0:t-1})`,
+    and :math:`W(h) = \max_a \bigl[\sum_{seq} p\,R(s_t, a) + \gamma\sum_o W(hao)\bigr]`
+    over the extended sequences, :math:`W = 0` with no step left; the value is
+    :math:`W(h)/p(h)` (the recursion is positively homogeneous in the weights). Nothing is
+    normalized on the way, no two sequences are merged and no filter is called, so two
+    histories get equal values only if the model gives them equal futures."""
+    S = pomdp.n_states
+    T = [pomdp.transition(a).toarray() for a in range(pomdp.n_actions)]
+    Obs = [pomdp.observation(a) for a in range(pomdp.n_actions)]
+    R = pomdp.R
+
+    def extend(paths, weights, a, o):
+        grown = weights[:, None] * T[a][paths[:, -1], :] * Obs[a][:, o][None, :]
+        successors = np.tile(np.arange(S), paths.shape[0])[:, None]
+        return np.hstack([np.repeat(paths, S, axis=0), successors]), grown.ravel()
+
+    def value(paths, weights, steps):
+        best = -np.inf
+        for a in range(pomdp.n_actions):
+            total = float(weights @ R[paths[:, -1], a])
+            if steps > 1:
+                for o in range(pomdp.n_observations):
+                    total += pomdp.gamma * value(*extend(paths, weights, a, o), steps - 1)
+            best = max(best, total)
+        return best
+
+    paths, weights = np.arange(S)[:, None], np.asarray(pomdp.initial, dtype=float)
+    for a, o in history:
+        paths, weights = extend(paths, weights, a, o)
+    return value(paths, weights, horizon) / weights.sum()
+
+
 def belief_update_margin(instance):
     r"""The filter :math:`b_{t+1} \propto O(o\mid\cdot,a)\,T_a^\top b_t` equals the posterior
     over the hidden state computed by enumerating every hidden state sequence.
@@ -532,20 +567,23 @@ def memoryless_margin(instance):
 
 def sufficient_statistic_margin(instance):
     r"""Two histories with the same belief have the same optimal value-to-go. The value-to-go
-    of a history :math:`h` is computed without the filter: the posterior over the current
-    state by enumerating hidden state sequences, then the best of all policy trees (their
-    α-vectors enumerated without pruning) in expectation under it; it must equal the value of
-    the filtered belief under pruned value iteration, and histories of equal belief (on Tiger:
-    the empty history, (hear-left, hear-right) and (hear-right, hear-left); (hear-left) and
-    (hear-left, hear-left, hear-right)) must get equal values.
+    of a history :math:`h` is computed without any belief: by the history-tree recursion over
+    its hidden state sequences and their joint probabilities
+    (:func:`_history_tree_value`). It must equal the value of the filtered belief under pruned
+    value iteration (``value_of_the_belief``: the belief is the sufficient statistic, the
+    theorem itself), and histories of equal belief (on Tiger: the empty history,
+    (hear-left, hear-right) and (hear-right, hear-left); (hear-left) and (hear-left,
+    hear-left, hear-right)) must get equal values (``statement``). An earlier version computed
+    each history's value from its enumerated posterior and the policy trees' α-vectors, so
+    equal posteriors gave equal values by construction.
 
-    Tolerance: the relative error of the enumerated posterior (``belief-update-bayes``) times
-    :math:`\max|\alpha|`, plus the pruning loss and twice the α-values' round-off."""
+    Tolerance: the recursion sums :math:`S^{t+H}` nonnegative products of :math:`2(t+H) + 1`
+    factors each, then divides by :math:`p(h)`: a relative error of :math:`(2(t+H) +
+    2S^{t+H} + 2)u` of the value scale (:math:`\max|R|\sum_{k<H}\gamma^k`), with :math:`t`
+    the longest history; plus the pruning loss and twice the α-values' round-off."""
     pomdp, H = instance["pomdp"], instance["horizon"]
     rng = np.random.default_rng(instance["seed"])
-    trees = _exact(instance, prune_vectors=False)
     pruned = _exact(instance)
-    scale = max(1.0, float(np.abs(trees.value_function.vectors).max()))
     histories = []
     if instance["family"] == "tiger":
         listen = 0
@@ -567,19 +605,16 @@ def sufficient_statistic_margin(instance):
             longest = max(longest, len(history))
             actions = [a for a, _ in history]
             observations = [o for _, o in history]
-            if history:
-                posterior = _posterior_by_enumeration(pomdp, actions, observations)
-                b = pomdp.initial[None, :]
-                for a, o in history:
-                    b = pomdp.update(b, a, o).beliefs
-            else:
-                posterior, b = pomdp.initial, pomdp.initial[None, :]
-            brute = float(trees.values(posterior)[0])
-            values.append(brute)
-            worst_value = max(worst_value, abs(brute - float(pruned.values(b)[0])))
+            b = pomdp.initial[None, :]
+            for a, o in history:
+                b = pomdp.update(b, a, o).beliefs
+            tree_value = _history_tree_value(pomdp, history, H)
+            values.append(tree_value)
+            worst_value = max(worst_value, abs(tree_value - float(pruned.values(b)[0])))
         worst_pair = max(worst_pair, max(values) - min(values))
     S = pomdp.n_states
-    rel = FIRST_ORDER * (longest * (2 * S + 4) + 2 * S ** (longest + 1) + 1) * U
+    scale = _value_scale(pomdp, H)
+    rel = FIRST_ORDER * (2 * (longest + H) + 2 * S ** (longest + H) + 2) * U
     tol = rel * scale + pruned.pruning_loss_bound + 2 * _alpha_roundoff(pomdp, H)
     margin, parts = margin_parts(
         statement=within(worst_pair, 2 * rel * scale + 2 * _alpha_roundoff(pomdp, H)),

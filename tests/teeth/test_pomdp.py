@@ -28,6 +28,13 @@ def test_filter_weighting_the_state_before_the_move(monkeypatch, caught):
     caught("belief-update-bayes")
 
 
+def test_value_of_a_history_filtered_with_the_state_before_the_move(monkeypatch, caught):
+    """The same filter bug seen through values: the history-tree recursion (no belief) and the
+    value of the filtered belief part."""
+    monkeypatch.setattr(FinitePOMDP, "update", _buggy_update())
+    caught("belief-sufficient-statistic")
+
+
 def test_prediction_with_the_untransposed_transition_matrix(monkeypatch, caught):
     def predict(self, beliefs, action, *, validate=True):
         B = self.check_beliefs(beliefs) if validate else beliefs
