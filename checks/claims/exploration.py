@@ -142,7 +142,14 @@ def concentration_margin(instance):
     :math:`\mathrm{Bin}(4000, q)` with :math:`q \le \delta` if the statement holds; the
     Clopper–Pearson lower bound :math:`\ell` on :math:`q` at the trial's level (the claim's
     :math:`10^{-3}` split over its trials) exceeds :math:`\delta` with at most that probability.
-    Margin :math:`(\delta - \ell)/\delta`."""
+    Margin :math:`(\delta - \ell)/\delta`.
+
+    What it can catch: the bound (Weissman et al.'s, through a union over the :math:`2^k - 2`
+    nontrivial events) is loose, with violation rates far below :math:`\delta` and margins near
+    0.9 or above; a radius that is too *small* by a constant factor shows, as the teeth test's
+    exponent :math:`2n\varepsilon^2` in place of :math:`n\varepsilon^2/2` (half the radius:
+    violation rates near 1); a radius too large, or a bound that is merely loose, cannot fail
+    an upper bound and is not what this claim checks."""
     rng = np.random.default_rng(instance["seed"])
     p, n, delta = instance["p"], instance["n"], instance["delta"]
     counts = rng.multinomial(n, p, size=instance["draws"])

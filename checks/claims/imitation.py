@@ -30,6 +30,7 @@ from theory.examples import ng_russell_grid
 from theory.exploration import l1_deviation_bound
 from theory.irl import optimality_condition
 from theory.mdp import FiniteMDP
+from theory.numerics import UNIT_ROUNDOFF
 
 DISCOUNTS = (0.5, 0.9, 0.95)
 CLAIM_LEVEL = 1e-3
@@ -567,19 +568,42 @@ def cloning_margin(instance):
     over the :math:`S` states. Decided over independent demonstration sets like
     ``empirical-model-concentration``: the Clopper–Pearson lower bound of the violation
     frequency (at the trial's level, the claim's :math:`10^{-3}` split over its trials) must
-    not exceed :math:`\delta`. Margin :math:`(\delta - \ell)/\delta`."""
+    not exceed :math:`\delta`.
+
+    What each part can catch. The statement is an upper bound of a concentration inequality,
+    loose in practice (violation rates near 0, margins near 1): it refutes only an estimator
+    far from the expert, such as counts normalized over the states instead of the actions
+    (caught on few trials). So a second part carries the estimator's correctness: the cloned
+    policy equals the visit frequencies recounted here, pair by pair from the demonstrations,
+    on every visited state (and the visited states agree), within one rounding
+    :math:`u` (each frequency is a correctly rounded quotient of integers): a dropped
+    normalization, an off-by-one count, a transposed table or smoothing applied when none
+    was asked fail it on every trial. Margin: the smaller of :math:`(\delta - \ell)/\delta`
+    and the estimator part's :math:`1 - \text{error}/u`."""
     from solvers.linear_td import sample_trajectories
 
     mdp, expert = instance["mdp"], instance["expert"]
     S, A = mdp.n_states, mdp.n_actions
     rng = np.random.default_rng(instance["seed"])
     delta = instance["delta"]
-    violations, worst_share = 0, 0.0
+    violations, worst_share, estimator_error = 0, 0.0, 0.0
     for _ in range(instance["draws"]):
         demonstrations = sample_trajectories(
             mdp, expert, instance["horizon"], rng, runs=instance["runs"]
         )
         cloned = behavioural_cloning(mdp, demonstrations)
+        # the maximum-likelihood policy recounted here, pair by pair, from the demonstrations
+        counted = np.zeros((S, A))
+        for trajectory in demonstrations:
+            for state, action in zip(trajectory.states, trajectory.actions, strict=True):
+                counted[state, action] += 1
+        seen = counted.sum(axis=1) > 0
+        frequencies = counted[seen] / counted[seen].sum(axis=1, keepdims=True)
+        estimator_error = max(
+            estimator_error,
+            float(np.abs(cloned.policy[seen] - frequencies).max()) if seen.any() else 0.0,
+            0.0 if np.array_equal(cloned.visited, seen) else 1.0,  # a probability: at most 1
+        )
         visits = cloned.counts.sum(axis=1)
         violated = False
         for s in np.flatnonzero(cloned.visited):
@@ -590,9 +614,15 @@ def cloning_margin(instance):
             violated |= deviation > radius
         violations += violated
     lower, _ = clopper_pearson(violations, instance["draws"], 2 * instance["alpha"])
+    # each frequency is one division of two integers below 2^53: correctly rounded
+    margin, parts = margin_parts(
+        statement=(delta - lower) / delta,
+        estimator=within(estimator_error, UNIT_ROUNDOFF),
+    )
     return Outcome(
-        margin=(delta - lower) / delta,
+        margin=margin,
         quantities={
+            "margin_parts": parts,
             "n_states": S,
             "horizon": instance["horizon"],
             "runs": instance["runs"],

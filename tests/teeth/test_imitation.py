@@ -137,3 +137,19 @@ def test_projection_method_with_half_steps(monkeypatch, caught):
         "theta = theta / 2\n        mubar = mubar + theta * step",
     )
     caught("apprenticeship-feature-matching-bound")
+
+
+def test_behavioural_cloning_dropping_the_last_pair_of_each_trajectory(monkeypatch, caught):
+    """An off-by-one: each demonstration's last state-action pair is not counted. The
+    concentration bound cannot see it (the estimate is still near the expert); the recount of
+    the frequencies can."""
+    import checks.claims.imitation as imitation_claims
+
+    original = solvers.imitation.behavioural_cloning
+
+    def cloning(mdp, demonstrations, **options):
+        shortened = [trajectory.head(len(trajectory) - 1) for trajectory in demonstrations]
+        return original(mdp, shortened, **options)
+
+    monkeypatch.setattr(imitation_claims, "behavioural_cloning", cloning)
+    caught("behavioural-cloning-recovers-expert")
