@@ -244,13 +244,18 @@ def _nonnegative(mdp):
     return FiniteMDP(mdp.P, (mdp.R - low) / max(high - low, 1e-12), mdp.gamma)
 
 
-def sample_e3_run(rng):
+E3_FAMILIES = ("chain", "lock", "river", "random")
+
+
+def sample_e3_run(rng, family=None):
     """An E³ run's instance: a deterministic distant-reward chain or combination lock (exact
     models after one sample, ``m`` 1 or 2), or a stochastic one, RiverSwim or a random MDP with
     rewards in [0, 1] (``m`` 10 or 30), with E³'s default horizon and threshold for
     ε = 0.1, a start and a seed; the step budget covers E³'s own bound on its exploration
-    (:func:`e3_margin`), three times over for the stochastic families."""
-    family = str(rng.choice(["chain", "lock", "river", "random"]))
+    (:func:`e3_margin`), three times over for the stochastic families. ``family`` (the claim's
+    strata) fixes the family; drawn at random when None."""
+    drawn = str(rng.choice(list(E3_FAMILIES)))
+    family = drawn if family is None else family  # the stratum; drawn all the same
     if family == "chain":
         n = int(rng.integers(3, 13))
         mdp = distant_reward_chain(n, small=0.05, gamma=float(rng.choice([0.9, 0.95])))
@@ -321,6 +326,14 @@ def e3_margin(instance):
     deterministic families :math:`\eta = 0` and :math:`\beta \le \varepsilon`. On the
     stochastic ones, with ``m`` of 10 or 30, :math:`\beta` is often above :math:`V^*` (the
     simulation lemma is loose), which the quantities report.
+
+    Which part carries the weight where. On the deterministic families (c) is the sharp one:
+    the exploitation policy of an exact known model is optimal in :math:`M_K`, its loss is 0
+    and the part reads 1, while a policy that is not (the teeth test plants "always the first
+    action") loses up to 190 times :math:`\beta`; (b) is exact there too. On the stochastic
+    families (c) is a sanity part, vacuous when :math:`\beta` exceeds the values' range (median
+    540 on RiverSwim), and (a) and (b) carry the weight; the claim's strata put each family in
+    every budget, the quick one included.
 
     Tolerances: the certified bounds of :math:`V^*` and of the plans' solves, the round-off of
     the direct evaluation of :math:`\hat\pi` (condition :math:`(1+\gamma)/(1-\gamma)` times
@@ -830,6 +843,7 @@ CLAIMS = [
         sample=sample_e3_run,
         evaluate=e3_margin,
         trials=budgets(12, 60, 250),
+        strata=tuple({"family": family} for family in E3_FAMILIES),
         margin_units="1 - loss / (bound + tolerance), exact counts (smallest part)",
         tables=e3_tables,
         report_columns=[
