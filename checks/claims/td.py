@@ -36,12 +36,13 @@ from solvers.linear_td import (
     expected_transitions,
     lspi,
     lstd,
+    lstdq,
     rlstd,
     sample_trajectories,
     sample_transitions,
     td_lambda,
 )
-from theory.bounds import median_confidence_interval
+from theory.bounds import clopper_pearson, median_confidence_interval
 from theory.errors import InvalidModelError
 from theory.examples import chain_walk, theta_two_theta
 from theory.mdp import FiniteMDP
@@ -837,8 +838,16 @@ def off_policy_margin(instance):
     )
 
 
-def sample_chain(rng):
+CHAIN_FAMILIES = ("chain-walk-4", "chain-walk-50", "chain")
+
+
+def sample_chain(rng, family=None):
+    """Lagoudakis & Parr's 4-state chain walk, the 50-state one, or a random chain (length
+    4-29, one to three rewarded states, success 0.6-0.95); ``family`` fixes which (the
+    claims' strata), drawn at random when None."""
     u = rng.random()
+    if family is not None:  # the stratum, the draw above kept for the stream
+        u = {"chain-walk-4": 0.0, "chain-walk-50": 0.2, "chain": 0.35}[family]
     if u < 0.2:
         return {"family": "chain-walk-4", "mdp": chain_walk(4)}
     if u < 0.35:
@@ -855,8 +864,10 @@ def sample_chain(rng):
 
 
 def _polynomial_pair_features(S, A):
-    """Features :math:`(1, s, s^2)` of the state in the block of the action, row ``s*A + a``."""
-    states = np.arange(S, dtype=float)
+    """Features :math:`(1, x, x^2)`, :math:`x = s/(S-1)`, of the state in the block of the
+    action, row ``s*A + a`` (scaled so that the 50-state walk's Gram matrix stays well
+    conditioned)."""
+    states = np.arange(S, dtype=float) / max(S - 1, 1)
     table = np.column_stack([np.ones(S), states, states**2])
     Phi = np.zeros((S * A, 3 * A))
     for a in range(A):
@@ -873,7 +884,10 @@ def lspi_margin(instance):
     (ties between optimal actions are optimal too). Reports the iterations and, on the 4-state
     walk, the policy; and, not decided, what LSPI returns on the same data with polynomial
     features :math:`(1, s, s^2)` per action (Lagoudakis & Parr's choice for the 4-state walk)
-    and whether that policy is optimal."""
+    and whether that policy is optimal. With tabular features and exact data LSTDQ is an exact
+    policy evaluation, so LSPI *is* policy iteration here: this claim checks the LSTDQ/LSPI
+    machinery in its exact case; the approximate case of the paper, polynomial features and
+    sampled data, is ``lspi-approximate-policy-iteration-bound``."""
     mdp = instance["mdp"]
     S, A = mdp.n_states, mdp.n_actions
     data = expected_pair_transitions(mdp, np.full((S, A), 1.0 / (S * A)))
@@ -899,6 +913,129 @@ def lspi_margin(instance):
         },
         tolerance=tol,
         tolerance_note="certified error of V*",
+    )
+
+
+API_SAMPLES = 5000
+
+
+API_RUNS = 20
+API_SUCCESS = 0.9
+
+
+def sample_sampled_chain(rng, family=None, alpha=TD_LEVEL):
+    """A chain walk (the 4-state walk of Lagoudakis & Parr, the 50-state one, or a random chain
+    as in :func:`sample_chain`; ``family`` fixes which, the claim's strata), the seed of the
+    sampled data, and the trial's level."""
+    instance = sample_chain(rng, family=family)
+    instance["seed"] = int(rng.integers(2**31))
+    instance["alpha"] = alpha
+    return instance
+
+
+def _api_run(mdp, rng):
+    """LSPI on ``API_SAMPLES`` transitions of the uniform policy with polynomial features:
+    ``(data, features, result)``."""
+    S, A = mdp.n_states, mdp.n_actions
+    data = sample_transitions(mdp, np.full((S, A), 1.0 / A), API_SAMPLES, rng, start=0)
+    Phi = _polynomial_pair_features(S, A)
+    return data, Phi, lspi(data, Phi, mdp.gamma, A, throw=False)
+
+
+def api_bound_margin(instance):
+    r"""Approximate policy iteration's error bound, for LSPI (Lagoudakis & Parr 2003) with
+    polynomial features :math:`(1, x, x^2)` per action, :math:`x = s/(S-1)` (their choice for
+    the chain walk), on ``API_SAMPLES`` transitions of one trajectory of the uniformly random
+    policy (their data: samples, not the model).
+
+    The bound, derived here per iteration: for a policy :math:`\pi` with exact action values
+    :math:`Q^\pi`, an estimate :math:`\hat Q` with :math:`\lVert\hat Q - Q^\pi\rVert_\infty
+    \le \varepsilon` and :math:`\pi'` greedy for :math:`\hat Q` within :math:`\tau` (LSPI keeps
+    the current action within ``64 u`` of the best), :math:`T_{\pi'}V^\pi \ge TV^\pi - 2\varepsilon
+    - \tau \ge V^\pi - 2\varepsilon - \tau`, hence (i) :math:`V^{\pi'} \ge V^\pi -
+    (2\varepsilon + \tau)/(1-\gamma)` state by state, and (ii) :math:`\lVert V^* -
+    V^{\pi'}\rVert_\infty \le \gamma\lVert V^* - V^\pi\rVert_\infty + (2\varepsilon +
+    \tau)/(1-\gamma)` (split :math:`V^* - V^{\pi'}` through :math:`T_{\pi^*}V^\pi` and
+    :math:`T_{\pi'}V^\pi`, and use (i)); iterated, :math:`\limsup\lVert V^* - V^{\pi_k}\rVert
+    \le 2\varepsilon/(1-\gamma)^2`, which with :math:`Q^* - Q^{\pi} = \gamma P(V^* - V^\pi)`
+    is Lagoudakis & Parr's :math:`2\gamma\varepsilon/(1-\gamma)^2` for :math:`Q` (their
+    Theorem 7.1, after Bertsekas & Tsitsiklis 1996, Prop. 6.2; its text was not read: the
+    derivation above is what the claim rests on). The per-iteration form holds for *any*
+    estimate, so it is checked exactly, at every iteration of the run, with
+    :math:`\varepsilon_k = \lVert\Phi\theta_k - Q^{\pi_k}\rVert_\infty` measured against
+    certified evaluations of the policies LSPI visited, :math:`\theta_k` the LSTDQ fit of
+    :math:`\pi_k` on the data.
+
+    Tolerance: the certified error :math:`b_k` of each :math:`V^{\pi_k}` and :math:`b^*` of
+    :math:`V^*`: :math:`Q^{\pi_k}` from :math:`V^{\pi_k}` carries :math:`\gamma b_k`, so
+    :math:`\varepsilon_k` is widened by it, and each side of (i), (ii) by the bounds it contains.
+    These come from the references, not from LSPI. The bound holds for any estimate, and with
+    these features the fit errors are of the size of the values (:math:`\varepsilon_k` about 1
+    on rewards in [0, 1] at :math:`\gamma = 0.9`), so (i) and (ii) are sanity parts: loose, and
+    an improvement step greedy for the *least* fitted value still meets them.
+
+    (iii) The part that carries the weight, on Lagoudakis & Parr's 4-state chain walk (the
+    strata put it in every budget): LSPI from ``API_RUNS`` further independent sample sets
+    returns the optimal policy RRLL with probability at least 0.9, refuted when the
+    Clopper–Pearson upper bound of the frequency (one-sided at the trial's level) is below
+    0.9. Measured: 200 of 200 sample sets give RRLL; with the improvement step greedy for the
+    least value, none does (the teeth test). The paper's own figure for this case was not
+    read; nothing rests on it. Margin: the smallest of (i), (ii) as :math:`1 -
+    \text{lhs}/(\text{rhs} + \text{tol})` over the iterations, and (iii) as :math:`u/0.9 -
+    1`."""
+    mdp = instance["mdp"]
+    S, A, gamma = mdp.n_states, mdp.n_actions, mdp.gamma
+    rng = np.random.default_rng(instance["seed"])
+    data, Phi, result = _api_run(mdp, rng)
+    exact = optimal_solution(mdp)
+    scale = max(1.0, mdp.reward_bound) / (1 - gamma)
+    tie = 64 * UNIT_ROUNDOFF
+    policies = list(result.policies)
+    monotone, contraction, epsilons = 1.0, 1.0, []
+    for before, after in zip(policies[:-1], policies[1:], strict=True):
+        fit = lstdq(data, Phi, gamma, before, throw=False)
+        if not fit.success:
+            raise RuntimeError(f"LSTDQ of a policy LSPI visited failed: {fit.message}")
+        Q_hat = (Phi @ fit.theta).reshape(S, A)
+        first, second = (mdp.evaluate(p, full_output=True) for p in (before, after))
+        Q_pi = mdp.q_values(first.V)
+        epsilon = float(np.abs(Q_hat - Q_pi).max()) + gamma * first.error_bound
+        epsilons.append(epsilon)
+        slack = (2 * epsilon + tie * max(1.0, float(np.abs(Q_hat).max()))) / (1 - gamma)
+        drop = float((first.V - second.V).max())
+        tol = first.error_bound + second.error_bound
+        monotone = min(monotone, 1.0 - max(drop, 0.0) / (slack + tol))
+        lhs = float((exact.V - second.V).max())
+        rhs = gamma * float((exact.V - first.V).max()) + slack
+        tol = exact.value_error_bound * (1 + gamma) + second.error_bound + gamma * first.error_bound
+        contraction = min(contraction, 1.0 - max(lhs, 0.0) / (rhs + tol))
+    parts = {"near_monotone": monotone, "contraction": contraction}
+    found = None
+    if instance["family"] == "chain-walk-4":
+        found, Q = 0, mdp.q_values(exact.V)
+        ties = 2 * gamma * exact.value_error_bound  # optimal actions within V*'s bound
+        for _ in range(API_RUNS):
+            policy = _api_run(mdp, rng)[2].policy
+            found += bool((Q[np.arange(S), policy] >= Q.max(axis=1) - ties).all())
+        _, upper = clopper_pearson(found, API_RUNS, 2 * instance["alpha"])
+        parts["finds_the_optimal_policy"] = upper / API_SUCCESS - 1
+    margin, parts = margin_parts(**parts)
+    final = mdp.evaluate(result.policy)
+    return Outcome(
+        margin=margin,
+        quantities={
+            "family": instance["family"],
+            "n_states": S,
+            "iterations": result.iterations,
+            "status": result.status.name,
+            "largest_epsilon": max(epsilons) if epsilons else 0.0,
+            "final_loss": float((exact.V - final).max()) / scale,
+            "final_policy": "".join("LR"[a] for a in result.policy) if S <= 8 else "",
+            "optimal_runs": found,
+            "parts": parts,
+        },
+        tolerance=max(epsilons) if epsilons else 0.0,
+        tolerance_note="measured fit errors; certified evaluations",
     )
 
 
@@ -1080,5 +1217,32 @@ CLAIMS = [
             ("polynomial features", "polynomial_policy"),
             ("polynomial optimal", "polynomial_optimal"),
         ],
+        strata=tuple({"family": family} for family in CHAIN_FAMILIES),
+    ),
+    Claim(
+        id="lspi-approximate-policy-iteration-bound",
+        title="LSPI from samples with polynomial features obeys approximate PI's error bound",
+        statement=r"\lVert V^* - V^{\pi_{k+1}}\rVert_\infty \le \gamma\lVert V^* - V^{\pi_k}"
+        r"\rVert_\infty + \tfrac{2\varepsilon_k}{1-\gamma},\ "
+        r"V^{\pi_{k+1}} \ge V^{\pi_k} - \tfrac{2\varepsilon_k}{1-\gamma}",
+        source="Lagoudakis & Parr 2003 (Theorem 7.1); Bertsekas & Tsitsiklis 1996",
+        hypotheses="any estimates Q_k with |Q_k - Q^{pi_k}| <= eps_k, each next policy greedy "
+        "for Q_k; here LSTDQ on 5000 sampled transitions of the uniform policy, features "
+        "(1, x, x^2) per action",
+        expect="holds",
+        sample=sample_sampled_chain,
+        evaluate=api_bound_margin,
+        trials=budgets(6, 60, 250),
+        level=TD_LEVEL,
+        refutes="on the 4-state chain walk, the Clopper-Pearson upper bound of the frequency "
+        "of optimal policies over 20 sample sets is below 0.9",
+        margin_units="smallest over iterations of 1 - lhs / (rhs + tolerance)",
+        report_columns=[
+            ("iterations", "iterations"),
+            ("largest eps", "largest_epsilon"),
+            ("final loss / scale", "final_loss"),
+            ("policy", "final_policy"),
+        ],
+        strata=tuple({"family": family} for family in CHAIN_FAMILIES),
     ),
 ]

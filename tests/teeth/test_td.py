@@ -160,3 +160,14 @@ def test_sampled_lstd_pairing_each_state_with_itself(monkeypatch, caught):
 
     monkeypatch.setattr(td_claims, "lstd", lstd)
     caught("lstd-converges-at-root-n")
+
+
+def test_lspi_improving_toward_the_action_of_least_value(monkeypatch, caught):
+    """The improvement step greedy for the smallest fitted value (argmin for argmax): the next
+    policy then loses against the current one by more than the fit error allows."""
+
+    def least(q, S, A, policy):
+        return q.reshape(S, A).argmin(axis=1)
+
+    monkeypatch.setattr(solvers.linear_td, "_greedy_keeping_ties", least)
+    caught("lspi-approximate-policy-iteration-bound")
