@@ -182,9 +182,9 @@ def median_confidence_interval(x, alpha):
 
 
 def order_statistic_draws(alpha):
-    """The fewest independent draws for which a one-sided distribution-free bound of a median
+    r"""The fewest independent draws for which a one-sided distribution-free bound of a median
     exists at level ``alpha`` (:func:`median_lower_bound`): the extreme order statistic has
-    level :math:`2^{-n}`, so :math:`n = \\lceil\\log_2(1/\alpha)\rceil`. A sampled claim
+    level :math:`2^{-n}`, so :math:`n = \lceil\log_2(1/\alpha)\rceil`. A sampled claim
     takes at least this many draws for the level its trial decides at, whatever ``--trials``."""
     if not 0 < alpha < 1:
         raise InvalidArgumentError(f"alpha must be in (0, 1), got {alpha!r}")

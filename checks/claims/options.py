@@ -494,8 +494,9 @@ def faster_with_options_margin(instance):
 
 INTRA_GOAL = LEARNING_GOALS["G2"]
 INTRA_CHECKPOINTS = (16, 4, 1)  # the errors are read after E/16, E/4 and E episodes
-# steps n^-0.7: fluctuations of size sqrt(alpha_n) = n^-0.35, over 16 times the visits
-INTRA_ASYMPTOTIC_RATIO = 16**-0.35
+# steps n^-0.7: fluctuations of size sqrt(alpha_n) = n^-0.35, over 4 times the visits (the
+# decision reads E/4 and E: a learner with a biased target has stalled by E/4)
+INTRA_ASYMPTOTIC_RATIO = 4**-0.35
 
 
 def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
@@ -505,6 +506,41 @@ def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
         "seeds": rng.integers(2**63, size=runs_for_level(runs, alpha)).tolist(),
         "alpha": alpha,
     }
+
+
+def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=20_000):
+    r"""The fixed point of intra-option Q-learning's *expected* update under random actions,
+    built from the learner's own target (``solvers.options._intra_target``, the formula under
+    test): a deterministic option :math:`o` is updated at :math:`s` when the action drawn is
+    :math:`\pi_o(s)`, toward :math:`E_{s'}[\text{target}(R(s, \pi_o(s)), \gamma,
+    \beta_o(s'), Q(s', o), \max_{o' \ni s'}Q(s', o'))]` (the reward alone at a terminal
+    :math:`s'`), so its stationary point solves :math:`Q = F(Q)` for that expectation.
+    Iterated from 0 until a sweep changes :math:`Q` by at most ``tol`` (at most
+    ``max_sweeps``). Returns ``(Q, change)``, the last sweep's change."""
+    from solvers.options import _intra_target
+
+    S, A = mdp.n_states, mdp.n_actions
+    P = mdp.P.toarray().reshape(S, A, S)
+    policies = np.column_stack([np.asarray(o.policy, dtype=np.int64) for o in options])
+    beta = np.column_stack([np.asarray(o.termination, dtype=float) for o in options])
+    startable = np.column_stack([np.asarray(o.initiation, dtype=bool) for o in options])
+    rows = np.arange(S)[:, None]
+    moves = P[rows, policies]  # (S, n, S'): the successor distribution of each option's action
+    rewards = mdp.R[rows, policies]  # (S, n)
+    going = ~np.asarray(terminal, dtype=bool)
+    Q = np.zeros(policies.shape)
+    change = np.inf
+    for _ in range(max_sweeps):
+        best = np.where(startable, Q, -np.inf).max(axis=1)
+        best = np.where(np.isfinite(best), best, 0.0)
+        continuation = _intra_target(0.0, mdp.gamma, beta, Q, best[:, None])  # (S', n)
+        continuation = np.where(going[:, None], continuation, 0.0)
+        new = rewards + np.einsum("snt,tn->sn", moves, continuation)
+        change = float(np.abs(new - Q).max())
+        Q = new
+        if change <= tol:
+            break
+    return Q, change
 
 
 def intra_option_margin(instance):
@@ -524,17 +560,29 @@ def intra_option_margin(instance):
     :math:`10Su\max(1, |Q|)/(1-\gamma)`.
 
     (b) Learning approaches it: with :math:`e` the root-mean-square error over the initiation
-    pairs after :math:`E/16` and :math:`E` episodes (and :math:`E/4`, reported), the median
-    run's ratio :math:`e_E/e_{E/16}` is at most :math:`\tau = \sqrt\rho`, refuted when its
+    pairs after :math:`E/4` and :math:`E` episodes (and :math:`E/16`, reported), the median
+    run's ratio :math:`e_E/e_{E/4}` is at most :math:`\tau = \sqrt\rho`, refuted when its
     lower confidence bound :math:`\ell` (``checks.references.convergence_toward_zero``)
-    exceeds it, with
-    :math:`\rho = 16^{-0.35} = 0.38` the ratio by which the fluctuations of stochastic
-    approximation (of size :math:`\sqrt{\alpha_n}` in the visits, which grow in proportion to
-    the episodes under the fixed behaviour) shrink over 16 times the experience. A learner with
-    a wrong target stalls at its bias, ratio near 1. The claim has level :math:`10^{-3}` as a
+    exceeds it, with :math:`\rho = 4^{-0.35} = 0.62` the ratio by which the fluctuations of
+    stochastic approximation (of size :math:`\sqrt{\alpha_n}` in the visits, which grow in
+    proportion to the episodes under the fixed behaviour) shrink over 4 times the experience
+    (measured: median ratios 0.57-0.58). A learner with a wrong target stalls at its bias,
+    ratio near 1 once the bias dominates its noise; the later pair of checkpoints shows a
+    stall sooner than :math:`E/16` and :math:`E` did. The claim has level :math:`10^{-3}` as a
     whole, a trial decides at :math:`10^{-3}/n_{trials}`.
 
-    Margin: the smaller of (a) :math:`1 - \text{gap}/\text{tol}` and (b) :math:`1 - \ell/\tau`."""
+    (a') The learner's own target, exactly: the fixed point of its expected update under the
+    random behaviour (:func:`_expected_target_fixed_point`, built from the target function the
+    learner calls) equals the same option values, within (a)'s tolerance plus the iteration's
+    distance to its fixed point, :math:`\gamma\,\text{change}/(1-\gamma)`. A wrong target (a
+    dropped discount, a continuation that ignores :math:`\beta`) moves that fixed point while
+    its bias, a few hundredths of the values, can hide in the learner's noise at this budget:
+    the target without the discount stalls at median errors 0.068, 0.034, 0.034 and was not
+    refuted by (b) even with 60 runs (median ratio 0.89, lower bound 0.77 against
+    :math:`\tau = 0.78`); (a') catches it on every trial.
+
+    Margin: the smallest of (a), (a') as :math:`1 - \text{gap}/\text{tol}` and (b)
+    :math:`1 - \ell/\tau`."""
     domain = four_rooms(INTRA_GOAL)
     mdp, H = domain.mdp, hallway_options(domain)
     smdp = smdp_value_iteration(mdp, H)
@@ -542,6 +590,13 @@ def intra_option_margin(instance):
     startable = ~np.isnan(exact)
     intra = intra_option_value_iteration(mdp, H)
     gap = float(np.abs(intra.Q[startable] - exact[startable]).max())
+    terminal = np.zeros(mdp.n_states, dtype=bool)
+    terminal[domain.goal] = True
+    scale = max(1.0, float(np.abs(exact[startable]).max()))
+    expected, change = _expected_target_fixed_point(
+        mdp, H, terminal, tol=1e-13 * scale * (1 - mdp.gamma)
+    )
+    expected_gap = float(np.abs(expected[startable] - exact[startable]).max())
     S = mdp.n_states
     tol = (
         intra.value_error_bound
@@ -571,13 +626,20 @@ def intra_option_margin(instance):
         )
     errors = np.array(errors)
     learning, decision = convergence_toward_zero(
-        errors[:, 0], errors[:, -1], instance["alpha"], INTRA_ASYMPTOTIC_RATIO
+        errors[:, 1], errors[:, -1], instance["alpha"], INTRA_ASYMPTOTIC_RATIO
     )
-    margin, parts = margin_parts(fixed_point=within(gap, tol), toward_zero=learning)
+    # the iterate is within gamma change / (1 - gamma) of the fixed point of a contraction
+    expected_tol = tol + mdp.gamma * change / (1 - mdp.gamma)
+    margin, parts = margin_parts(
+        fixed_point=within(gap, tol),
+        learners_target=within(expected_gap, expected_tol),
+        toward_zero=learning,
+    )
     return Outcome(
         margin=margin,
         quantities={
             "fixed_point_gap": gap,
+            "learners_target_gap": expected_gap,
             "runs": len(instance["seeds"]),
             "episodes": E,
             "checkpoints": checkpoints,
@@ -738,7 +800,7 @@ CLAIMS = [
         id="intra-option-learning-converges",
         title="Intra-option Q-learning approaches the SMDP option values without executing them",
         statement=r"Q^{intra}_\infty = r^o + p^o V^*_H,\ "
-        r"\operatorname{med}(e_{16t}/e_t) < \sqrt{16^{-0.35}}",
+        r"\operatorname{med}(e_{4t}/e_t) \le \sqrt{4^{-0.35}}",
         source=SOURCE + " (section 6, rooms)",
         hypotheses="Markov options with deterministic policies, every pair updated infinitely "
         "often (random primitive behaviour), sum alpha = inf, sum alpha^2 < inf",
@@ -748,7 +810,7 @@ CLAIMS = [
         trials=budgets(1, 3, 10),
         sizes=budgets({"runs": 20}, {"runs": 20}, {"runs": 30, "episodes": 1024}),
         level=CLAIM_LEVEL,
-        refutes="the lower confidence bound of the median error ratio exceeds sqrt(16^-0.35)",
+        refutes="the lower confidence bound of the median error ratio exceeds sqrt(4^-0.35)",
         margin_units="min(1 - gap / tolerance, 1 - l / tau for the median error ratio)",
         report_columns=[("gap", "fixed_point_gap"), ("ratio bound", "ratio_lower_bound")],
     ),
