@@ -792,6 +792,7 @@ CLAIMS = [
         sample=sample_perturbation,
         evaluate=simulation_lemma_margin,
         trials=budgets(20, 200, 1000),
+        strata=({"tight_share": 1.0}, {"tight_share": 0.0}),  # each family by trial index
         margin_units="1 - error / tolerance (smallest part)",
         report_columns=[("tightness", "tightness"), ("eps_P", "epsilon_P")],
     ),

@@ -303,34 +303,46 @@ def unidentified_margin(instance):
     )
 
 
-GRID_RECOVERY_RANGE = (0.6, 0.97)
+GRID_RECOVERY_RANGE = (0.8, 0.97)
 GRID_ZERO_RANGE = (1.03, 2.0)
 GRID_SPEARMAN = 0.8
 
 
-def sample_grid_penalty(rng):
-    """The 5 x 5 grid of the paper's experiment and a penalty, as a share of the threshold
-    :math:`\\lambda^*`: in the recovery range or above the threshold."""
-    recovery = rng.random() < 0.6
-    low, high = GRID_RECOVERY_RANGE if recovery else GRID_ZERO_RANGE
+def sample_grid_penalty(rng, regime=None):
+    """A grid of the paper's experiment, varied: side 4-7 (the paper's is 5), noise 0.1-0.4
+    (0.3), gamma 0.8, 0.9 or 0.95 (0.9); and a penalty, as a share of the threshold
+    :math:`\\lambda^*`: in the recovery range or above the threshold (``regime``, the claim's
+    strata; drawn at random when None)."""
+    drawn = "recovery" if rng.random() < 0.6 else "zero"
+    regime = drawn if regime is None else regime
+    low, high = GRID_RECOVERY_RANGE if regime == "recovery" else GRID_ZERO_RANGE
     return {
-        "regime": "recovery" if recovery else "zero",
+        "regime": regime,
         "share": float(rng.uniform(low, high)),
         "backend": str(rng.choice(["highs", "clarabel"])),
+        "side": int(rng.integers(4, 8)),
+        "noise": float(rng.uniform(0.1, 0.4)),
+        "gamma": float(rng.choice([0.8, 0.9, 0.95])),
     }
 
 
 def grid_margin(instance):
-    r"""Ng & Russell's first experiment (``theory.examples.ng_russell_grid``: 5 x 5, noise 0.3,
-    :math:`\gamma = 0.9`, reward 1 in the upper-right cell), the expert its optimal policy. With
-    :math:`\lambda^*` the penalty above which :math:`R = 0` is optimal (one LP,
-    :func:`solvers.imitation.irl_penalty_threshold`; 5.88 here):
+    r"""Ng & Russell's first experiment (``theory.examples.ng_russell_grid``: reward 1 in the
+    upper-right cell), on grids varied around the paper's (5 x 5, noise 0.3, :math:`\gamma =
+    0.9`): side 4-7, noise 0.1-0.4, :math:`\gamma` 0.8-0.95; the expert its optimal policy.
+    With :math:`\lambda^*` the penalty above which :math:`R = 0` is optimal (one LP,
+    :func:`solvers.imitation.irl_penalty_threshold`; 5.88 on the paper's grid):
 
-    - for :math:`\lambda \in [0.6, 0.97]\lambda^*` the recovered reward's Spearman rank
-      correlation with the true one is at least 0.8 (measured: exactly the true reward, ρ = 1,
-      from :math:`0.55\lambda^*`; below, extra cells enter and ρ falls to about 0.7 at
-      :math:`0.5\lambda^*` and 0.4 at :math:`0.3\lambda^*` — the paper's "λ = 0 gives a rough
-      reward");
+    - for :math:`\lambda \in [0.8, 0.97]\lambda^*` the recovered reward's Spearman rank
+      correlation with the true one is at least 0.8. An earlier version used :math:`[0.6,
+      0.97]`, measured on the paper's grid alone (exactly the true reward from
+      :math:`0.55\lambda^*` there); over 40 varied grids the recovery at :math:`0.6\lambda^*`
+      falls to ρ = 0.40 (extra cells enter; at :math:`0.4\lambda^*` to 0.34, the paper's
+      "λ = 0 gives a rough reward"), while from :math:`0.8\lambda^*` it is exact (ρ = 1) on
+      all 40. The lower end is therefore a measured property of this family, not a theorem;
+      the upper regime is one (homogeneity of the program, :mod:`solvers.imitation`). The
+      paper's own λ = 1.05 is not quoted: on this LP's scale it is far below the threshold and
+      was not reproduced;
     - for :math:`\lambda \in [1.03, 2]\lambda^*` the program returns :math:`R = 0`, to the LP's
       accuracy: :math:`\lVert\hat R\rVert_\infty \le 10^{-6}` (the backend's tolerances are
       near :math:`10^{-8}`).
@@ -339,7 +351,7 @@ def grid_margin(instance):
     0 in the ranks (Clarabel's interior point returns them as noise of size 1e-12, which ranked
     as they come gave ρ = 0.34 for the true reward). Margin: :math:`(\rho - 0.8)/0.2` in the
     first regime, :math:`1 - \lVert\hat R\rVert_\infty/10^{-6}` in the second."""
-    mdp, R, _ = ng_russell_grid()
+    mdp, R, _ = ng_russell_grid(instance["side"], noise=instance["noise"], gamma=instance["gamma"])
     expert = optimal_solution(mdp).policy
     threshold, _ = irl_penalty_threshold(mdp, expert)
     penalty = instance["share"] * threshold
@@ -359,6 +371,9 @@ def grid_margin(instance):
         quantities={
             "regime": instance["regime"],
             "backend": instance["backend"],
+            "side": instance["side"],
+            "noise": instance["noise"],
+            "gamma": instance["gamma"],
             "threshold": threshold,
             "penalty": penalty,
             "spearman": rho,
@@ -763,15 +778,16 @@ CLAIMS = [
     Claim(
         id="irl-grid-recovers-reward-shape",
         title="On Ng and Russell's grid, the penalized IRL program recovers the reward, then 0",
-        statement=r"\rho_S(\hat R, R) \ge 0.8 \text{ for } \lambda \in [0.6, 0.97]\lambda^*,"
+        statement=r"\rho_S(\hat R, R) \ge 0.8 \text{ for } \lambda \in [0.8, 0.97]\lambda^*,"
         r"\ \hat R = 0 \text{ for } \lambda \in [1.03, 2]\lambda^*",
-        source=SOURCE + " (5 x 5 grid experiment; penalty range measured here)",
-        hypotheses="the 5 x 5 grid, noise 0.3, gamma = 0.9, reward 1 in the upper-right cell, "
-        "the optimal policy as the expert, |R| <= 1",
+        source=SOURCE + " (5 x 5 grid experiment, varied; penalty range measured here)",
+        hypotheses="grids of side 4-7 (the paper's: 5), noise 0.1-0.4 (0.3), gamma 0.8-0.95 "
+        "(0.9), reward 1 in the upper-right cell, the optimal policy as the expert, |R| <= 1",
         expect="holds",
         sample=sample_grid_penalty,
         evaluate=grid_margin,
         trials=budgets(8, 40, 160),
+        strata=({"regime": "recovery"}, {"regime": "zero"}),
         margin_units="(Spearman - 0.8) / 0.2, or 1 - |R| / 1e-6",
         report_columns=[("regime", "regime"), ("Spearman", "spearman"), ("|R|", "reward_norm")],
     ),

@@ -723,6 +723,7 @@ CLAIMS = [
         sample=sample_options_instance,
         evaluate=primitives_recover_margin,
         trials=budgets(12, 60, 250),
+        strata=({"rooms_share": 1.0}, {"rooms_share": 0.0}),  # each family by trial index
         margin_units="1 - gap / tolerance",
     ),
     Claim(

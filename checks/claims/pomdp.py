@@ -744,6 +744,7 @@ CLAIMS = [
         sample=sample_filtering,
         evaluate=belief_update_margin,
         trials=budgets(30, 200, 1000),
+        strata=({"tiger_share": 1.0}, {"tiger_share": 0.0}),  # each family by trial index
         sizes=budgets({"max_horizon": 4}, {"max_horizon": 5}, {"max_horizon": 5}),
         margin_units="1 - relative error / tolerance",
     ),
@@ -769,6 +770,7 @@ CLAIMS = [
         sample=sample_pomdp,
         evaluate=convex_pwl_margin,
         trials=budgets(12, 60, 250),
+        strata=({"tiger_share": 1.0}, {"tiger_share": 0.0}),  # each family by trial index
         sizes=_SIZES,
         margin_units="1 - error / tolerance",
     ),
@@ -783,6 +785,7 @@ CLAIMS = [
         sample=sample_pomdp,
         evaluate=policy_trees_margin,
         trials=budgets(12, 60, 250),
+        strata=({"tiger_share": 1.0}, {"tiger_share": 0.0}),  # each family by trial index
         sizes=_SIZES,
         margin_units="1 - error / tolerance",
         tables=tiger_tables,
@@ -799,6 +802,11 @@ CLAIMS = [
         sample=sample_vector_sets,
         evaluate=pruning_margin,
         trials=budgets(12, 60, 250),
+        strata=(
+            {"tangent_share": 1.0, "tiger_share": 0.0},
+            {"tangent_share": 0.0, "tiger_share": 1.0},
+            {"tangent_share": 0.0, "tiger_share": 0.0},
+        ),
         margin_units="1 - value lost / threshold",
     ),
     Claim(
@@ -811,6 +819,7 @@ CLAIMS = [
         sample=sample_pomdp,
         evaluate=qmdp_margin,
         trials=budgets(12, 60, 250),
+        strata=({"tiger_share": 1.0}, {"tiger_share": 0.0}),  # each family by trial index
         sizes=_SIZES,
         margin_units="(smallest gap + round-off) / value scale",
     ),
@@ -824,6 +833,7 @@ CLAIMS = [
         sample=sample_pomdp,
         evaluate=pbvi_margin,
         trials=budgets(12, 60, 250),
+        strata=({"tiger_share": 1.0}, {"tiger_share": 0.0}),  # each family by trial index
         sizes=_SIZES,
         margin_units="(smallest gap + loss + round-off) / value scale",
     ),

@@ -1053,6 +1053,7 @@ CLAIMS = [
         sample=sample_evaluation,
         evaluate=policy_operator_margin,
         trials=budgets(20, 200, 1000),
+        strata=({"funnel_share": 1.0}, {"funnel_share": 0.0}),  # each family by trial index
         sizes=_EVAL_SIZES,
         margin_units="1 - excess / tolerance",
     ),
@@ -1067,6 +1068,7 @@ CLAIMS = [
         sample=sample_evaluation,
         evaluate=stationary_contraction_margin,
         trials=budgets(20, 200, 1000),
+        strata=({"funnel_share": 1.0}, {"funnel_share": 0.0}),  # each family by trial index
         sizes=_EVAL_SIZES,
         margin_units="1 - excess / tolerance",
     ),
@@ -1094,6 +1096,7 @@ CLAIMS = [
         sample=sample_evaluation,
         evaluate=fixed_point_bound_margin,
         trials=budgets(20, 200, 1000),
+        strata=({"funnel_share": 1.0}, {"funnel_share": 0.0}),  # each family by trial index
         sizes=_EVAL_SIZES,
         margin_units="the smaller of (rhs + slack - (lhs - slack)) / value scale and the "
         "fixed point's 1 - error / tolerance",
@@ -1109,6 +1112,7 @@ CLAIMS = [
         sample=sample_evaluation,
         evaluate=positive_definite_margin,
         trials=budgets(20, 200, 1000),
+        strata=({"funnel_share": 1.0}, {"funnel_share": 0.0}),  # each family by trial index
         sizes=_EVAL_SIZES,
         margin_units="1 - shortfall / tolerance",
     ),
@@ -1123,6 +1127,7 @@ CLAIMS = [
         sample=sample_evaluation,
         evaluate=lstd_margin,
         trials=budgets(20, 200, 1000),
+        strata=({"funnel_share": 1.0}, {"funnel_share": 0.0}),  # each family by trial index
         sizes=_EVAL_SIZES,
         margin_units="1 - error / tolerance",
     ),
