@@ -111,3 +111,77 @@ def test_every_statistical_claim_states_its_refutation_and_draws_enough():
         assert claim.refutes, claim.id
         rng = np.random.default_rng(0)
         claim.sample(rng, **claim.size("quick", 1000, 0))
+
+
+# ---------------------------------------------------------------- theory.bounds, independently
+def _binomial_cdf(k, n, p):
+    """P(Bin(n, p) <= k) by exact summation of math.comb terms (an independent computation)."""
+    from fractions import Fraction
+
+    p = Fraction(p)
+    return float(sum(math.comb(n, i) * p**i * (1 - p) ** (n - i) for i in range(k + 1)))
+
+
+@pytest.mark.parametrize(
+    ("N", "d", "eps"), [(50, 2, 0.05), (130, 2, 0.05), (40, 1, 0.05), (90, 5, 0.1)]
+)
+def test_campi_garatti_tail_is_the_binomial_sum(N, d, eps):
+    from theory.bounds import campi_garatti_tail
+
+    assert campi_garatti_tail(N, d, eps) == pytest.approx(_binomial_cdf(d - 1, N, eps), rel=1e-10)
+
+
+@pytest.mark.parametrize(("d", "eps", "delta"), [(1, 0.05, 0.01), (3, 0.1, 0.05), (7, 0.2, 0.1)])
+def test_sample_sizes_are_the_smallest_that_meet_their_bounds(d, eps, delta):
+    """Calafiore-Campi by Markov's inequality, d / ((N + 1) eps) <= delta, and Campi-Garatti's
+    exact tail, each the smallest N found by a search over N with the exact binomial sum."""
+    from theory.bounds import calafiore_campi_sample_size, campi_garatti_sample_size
+
+    cc = calafiore_campi_sample_size(d, eps, delta)
+    assert d / ((cc + 1) * eps) <= delta * (1 + 1e-12) and d / (cc * eps) > delta
+    cg = campi_garatti_sample_size(d, eps, delta)
+    smallest = next(N for N in range(d, 10_000) if _binomial_cdf(d - 1, N, eps) <= delta)
+    assert cg == smallest
+
+
+@pytest.mark.parametrize(("k", "n", "alpha"), [(0, 20, 0.05), (3, 20, 0.05), (7, 30, 1e-3)])
+def test_clopper_pearson_ends_solve_their_defining_equations(k, n, alpha):
+    """The upper end u solves P(Bin(n, u) <= k) = alpha / 2 and the lower end l solves
+    P(Bin(n, l) >= k) = alpha / 2 (exact sums, not the beta quantiles the function uses)."""
+    from theory.bounds import clopper_pearson
+
+    lower, upper = clopper_pearson(k, n, alpha)
+    assert _binomial_cdf(k, n, upper) == pytest.approx(alpha / 2, rel=1e-6)
+    if k > 0:
+        assert 1 - _binomial_cdf(k - 1, n, lower) == pytest.approx(alpha / 2, rel=1e-6)
+    else:
+        assert lower == 0.0
+
+
+@pytest.mark.parametrize(("n", "alpha"), [(20, 1e-3), (16, 1e-3 / 4), (60, 1e-4), (9, 0.1)])
+def test_median_interval_rank_from_the_exact_binomial_sum(n, alpha):
+    """The interval's rank k is the largest with 2 P(Bin(n, 1/2) <= k - 1) <= alpha."""
+    from theory.bounds import median_confidence_interval
+
+    x = np.arange(1.0, n + 1)
+    lo, hi = median_confidence_interval(x, alpha)
+    k = max(j for j in range(1, (n + 1) // 2 + 1) if 2 * _binomial_cdf(j - 1, n, 0.5) <= alpha)
+    assert (lo, hi) == (float(k), float(n - k + 1))
+
+
+def test_return_range_contains_every_return_by_enumeration():
+    """Every discounted return of 1 to 6 steps with step rewards from a set and a final
+    reward from another lies in discounted_return_range (enumerated exhaustively)."""
+    import itertools
+
+    from theory.bounds import discounted_return_range
+
+    gamma = 0.8
+    for steps, finals in (([1.0, 2.0], []), ([-1.0, 0.5], [3.0]), ([0.2], [-4.0, 1.0])):
+        lo, hi = discounted_return_range(steps, gamma, finals)
+        for length in range(1, 7):
+            for rewards in itertools.product(steps, repeat=length - (1 if finals else 0)):
+                for final in finals or [None]:
+                    path = list(rewards) + ([] if final is None else [final])
+                    value = sum(r * gamma**t for t, r in enumerate(path))
+                    assert lo - 1e-12 <= value <= hi + 1e-12
