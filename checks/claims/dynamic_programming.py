@@ -20,17 +20,18 @@ import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_finite_mdp
-from checks.references import margin_parts, promise_margin, value_scale
+from checks.references import margin_parts, optimal_solution, promise_margin, value_scale, within
 from solvers.dp import modified_policy_iteration, policy_iteration
 from theory.mdp import UNIT_ROUNDOFF, roundoff_bound
 
 MANY_ACTIONS = (17, 24)  # beyond the 16 actions up to which row maxima take a column loop
 
 
-def _draw_mdp(rng, max_states, max_actions, gammas=None):
-    """A random model; one in ten has 17 to 24 actions (the other row-maximum path)."""
+def _draw_mdp(rng, max_states, max_actions, gammas=None, many_share=0.1):
+    """A random model; with probability ``many_share`` (one in ten by default; the claims'
+    strata set it to 1 or 0) it has 17 to 24 actions (the other row-maximum path)."""
     kwargs = {} if gammas is None else {"gammas": gammas}
-    if rng.random() < 0.1:
+    if rng.random() < many_share:
         return random_finite_mdp(
             rng,
             max_states=max_states,
@@ -41,8 +42,8 @@ def _draw_mdp(rng, max_states, max_actions, gammas=None):
     return random_finite_mdp(rng, max_states=max_states, max_actions=max_actions, **kwargs)
 
 
-def sample_value_pair(rng, max_states=12, max_actions=3):
-    mdp = _draw_mdp(rng, max_states, max_actions)
+def sample_value_pair(rng, max_states=12, max_actions=3, many_share=0.1):
+    mdp = _draw_mdp(rng, max_states, max_actions, many_share=many_share)
     S = mdp.n_states
     scale = 10.0 ** rng.uniform(-3, 2)
     U = rng.normal(scale=scale, size=S)
@@ -62,6 +63,15 @@ def contraction_margin(instance):
     length ``k``, the largest number of successors), and the two subtractions add
     :math:`u(\lVert TU\rVert + \lVert TV\rVert + \lVert U\rVert + \lVert V\rVert)`; the sum is
     :math:`\tau`. At :math:`\gamma = 0`, :math:`TU = TV = \max_a R` exactly, and the margin is 1.
+
+    Second part, ``fixed_point``: the contraction's fixed point is :math:`V^*`,
+    :math:`\lVert TV^* - V^*\rVert_\infty \le (1+\gamma)b + \tau^*` with :math:`V^*` from
+    certified policy iteration (bound :math:`b`, held to its promise as a third part,
+    :mod:`checks.references`) and :math:`\tau^*` the round-off of one application. An
+    operator that is not :math:`T` can still contract (the second largest action value is as
+    1-Lipschitz as the largest), so the first part alone does not see a wrong maximum; this
+    part does, on every path of the row maximum (the strata put a model with 17-24 actions on
+    every other trial).
     """
     mdp, U, V = instance["mdp"], instance["U"], instance["V"]
     TU, TV = mdp.bellman(U), mdp.bellman(V)
@@ -73,9 +83,19 @@ def contraction_margin(instance):
     tau += u * (np.abs(TU).max() + np.abs(TV).max() + 2 * big)
     rhs = mdp.gamma * dist
     if rhs + tau > 0:
-        margin = 1 - lhs / (rhs + tau)
+        contraction = 1 - lhs / (rhs + tau)
     else:  # U = V, or gamma = 0 with every number exactly 0: TU = TV must hold exactly
-        margin = 1.0 if lhs == 0 else -np.inf
+        contraction = 1.0 if lhs == 0 else -1.0
+    exact = optimal_solution(mdp)
+    star = float(np.abs(exact.V).max())
+    fixed_tol = (1 + mdp.gamma) * exact.value_error_bound + roundoff_bound(
+        mdp.max_successors, mdp.reward_bound + (1 + mdp.gamma) * star
+    )
+    margin, parts = margin_parts(
+        contraction=contraction,
+        fixed_point=within(float(np.abs(mdp.bellman(exact.V) - exact.V).max()), fixed_tol),
+        reference_promise=promise_margin(exact.value_error_bound, mdp),
+    )
     return Outcome(
         margin=margin,
         quantities={
@@ -84,16 +104,17 @@ def contraction_margin(instance):
             "lhs": lhs,
             "rhs": rhs,
             "ratio": lhs / rhs if rhs > 0 else 0.0,
+            "parts": parts,
         },
         tolerance=float(tau),
         tolerance_note="first-order round-off of two Bellman applications and subtractions",
     )
 
 
-def sample_stopping_instance(rng, max_states=12, max_actions=3):
+def sample_stopping_instance(rng, max_states=12, max_actions=3, many_share=0.1):
     """A model, a target accuracy, a stopping rule, and the number ``k`` of partial
     evaluation sweeps (0 is value iteration; modified PI promises the same)."""
-    mdp = _draw_mdp(rng, max_states, max_actions, gammas=(0.5, 0.9, 0.95, 0.99))
+    mdp = _draw_mdp(rng, max_states, max_actions, (0.5, 0.9, 0.95, 0.99), many_share)
     return {
         "mdp": mdp,
         "epsilon": float(10.0 ** rng.uniform(-8, -1)),
@@ -145,8 +166,8 @@ def stopping_rule_margin(instance):
     )
 
 
-def sample_greedy_instance(rng, max_states=12, max_actions=3):
-    mdp = _draw_mdp(rng, max_states, max_actions, gammas=(0.0, 0.5, 0.9, 0.95, 0.99))
+def sample_greedy_instance(rng, max_states=12, max_actions=3, many_share=0.1):
+    mdp = _draw_mdp(rng, max_states, max_actions, (0.0, 0.5, 0.9, 0.95, 0.99), many_share)
     return {
         "mdp": mdp,
         "noise": float(10.0 ** rng.uniform(-4, 1)),
@@ -212,6 +233,7 @@ CLAIMS = [
         sample=sample_value_pair,
         evaluate=contraction_margin,
         trials=budgets(60, 500, 5000),
+        strata=({"many_share": 1.0}, {"many_share": 0.0}),  # both row-maximum paths
         sizes=budgets(
             {"max_states": 12}, {"max_states": 40}, {"max_states": 100, "max_actions": 5}
         ),
@@ -231,6 +253,7 @@ CLAIMS = [
         sample=sample_stopping_instance,
         evaluate=stopping_rule_margin,
         trials=budgets(30, 300, 3000),
+        strata=({"many_share": 1.0}, {"many_share": 0.0}),  # both row-maximum paths
         sizes=budgets(
             {"max_states": 12}, {"max_states": 40}, {"max_states": 100, "max_actions": 5}
         ),
@@ -249,6 +272,7 @@ CLAIMS = [
         sample=sample_greedy_instance,
         evaluate=greedy_loss_margin,
         trials=budgets(40, 400, 4000),
+        strata=({"many_share": 1.0}, {"many_share": 0.0}),  # both row-maximum paths
         sizes=budgets(
             {"max_states": 12}, {"max_states": 40}, {"max_states": 100, "max_actions": 5}
         ),

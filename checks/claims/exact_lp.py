@@ -82,7 +82,9 @@ def lp_matches_value_iteration(instance):
     lp = bellman_lp(mdp, c, backend=backend.removesuffix("-dual"), form=form)
     if c is None:
         c = np.full(mdp.n_states, 1.0 / mdp.n_states)
-    pi = policy_iteration(mdp)
+    # Howard's start: policy iteration's own improvement loop and stopping test do the work
+    # (from its default warm start, modified PI's policy, one evaluation usually suffices)
+    pi = policy_iteration(mdp, policy0="myopic")
     vi = value_iteration(mdp, tol=1e-9)
     e_pi = float(np.abs(lp.V - pi.V).max())
     e_vi = float(np.abs(lp.V - vi.V).max())

@@ -27,7 +27,7 @@ def test_lp_policy_all_zeros(monkeypatch, caught):
 
 
 def test_bellman_operator_without_discount(monkeypatch, caught):
-    def q_undiscounted(self, V, *, validate=True):
+    def q_undiscounted(self, V, *, validate=True, out=None):
         V = self.check_values(V) if validate else V
         Q = (self.P @ V).reshape(self.n_states, self.n_actions) + self.R
         if self._available is not None:
@@ -87,3 +87,61 @@ def _transposed_lu(monkeypatch):
 def test_reference_evaluation_solves_the_transposed_system(monkeypatch, caught, claim_id):
     _transposed_lu(monkeypatch)
     caught(claim_id)
+
+
+def test_policy_iteration_stopping_with_a_switch_left(monkeypatch, caught):
+    """Policy iteration's stopping test fires while one state would still switch: its value is
+    then not V*, and its certificate says so, which the reference-promise part holds to
+    REFERENCE_ACCURACY. Reached because the cross-check runs policy iteration from Howard's
+    myopic start (from the default warm start one evaluation usually leaves nothing to
+    switch)."""
+    import inspect
+
+    import checks.claims.exact_lp as exact_lp_claims
+    import solvers.dp
+
+    source = inspect.getsource(solvers.dp.policy_iteration)
+    old = "        if not improve.any():\n"
+    assert old in source
+    namespace = dict(vars(solvers.dp))
+    exec(
+        compile(
+            source.replace(old, "        if improve.sum() <= 1:\n"), solvers.dp.__file__, "exec"
+        ),
+        namespace,
+    )
+    monkeypatch.setattr(exact_lp_claims, "policy_iteration", namespace["policy_iteration"])
+    caught("bellman-lp-equals-value-iteration")
+
+
+def test_row_maximum_over_many_actions_taking_the_second_largest(monkeypatch, caught):
+    """Beyond 16 actions the row maximum takes numpy's reduction: planted, that path returns
+    the second largest entry, and the operator still contracts: the contraction claim's
+    fixed-point part sees it. Reached by the strata of the dynamic-programming claims (a model
+    with 17-24 actions on every other trial; by chance, one in ten)."""
+    import theory.numerics
+
+    original = theory.numerics.row_max
+
+    def row_max(Q):
+        if Q.shape[1] > 16:
+            return np.sort(Q, axis=1)[:, -2]
+        return original(Q)
+
+    for module in _modules_using("row_max"):
+        monkeypatch.setattr(module, "row_max", row_max)
+    caught("bellman-operator-contraction")
+
+
+def _modules_using(name):
+    """The loaded modules of theory and solvers that bound ``name`` from theory.numerics."""
+    import sys
+
+    import theory.numerics
+
+    target = getattr(theory.numerics, name)
+    return [
+        module
+        for key, module in list(sys.modules.items())
+        if key.split(".")[0] in ("theory", "solvers") and getattr(module, name, None) is target
+    ]
