@@ -325,6 +325,22 @@ def weighted_l1_margin(instance):
     )
 
 
+def _fit_error(V, Phi, theta, weights=None):
+    """:math:`\\max_s w(s)|V(s) - (\\Phi\theta)(s)|` recomputed from a fit's ``theta`` (an upper
+    bound on the minimum whatever the fit reports; its rounding, a few ulps of the values, is
+    covered by the bound's slack of the certified error of :math:`V^*`)."""
+    residual = np.abs(V - Phi @ theta)
+    return float((residual if weights is None else weights * residual).max())
+
+
+def _fit_roundoff(V, Phi, theta):
+    """Two evaluations of the same residual norm differ by at most the rounding of
+    :math:`\\Phi\theta` (``K`` products and sums) and of the subtraction, twice."""
+    K = Phi.shape[1]
+    size = float(np.abs(V).max()) + float((np.abs(Phi) @ np.abs(theta)).max())
+    return 4 * (K + 2) * UNIT_ROUNDOFF * size
+
+
 def _bound_margin(lhs, rhs, lhs_slack, rhs_slack, scale):
     """Refuted only beyond doubt: the smallest possible lhs exceeds the largest possible rhs."""
     return ((rhs + rhs_slack) - (lhs - lhs_slack)) / scale
@@ -335,8 +351,10 @@ def dfvr_bound_margin(instance):
     \frac{2}{1-\gamma}\min_\theta\lVert V^* - \Phi\theta\rVert_\infty`.
 
     The right side's minimum comes from :func:`solvers.alp.best_linf_fit` (its error is
-    recomputed from its :math:`\theta`, so it is an upper bound on the minimum: the check is
-    conservative only through the LP's optimality gap, added as slack). The left side is
+    recomputed from its :math:`\theta`, so it is an upper bound on the minimum whatever the fit
+    reports: the check is conservative only through the LP's optimality gap, added as slack);
+    the norm the fit reports must equal that recomputation within round-off, a part of its
+    own (a misreported norm once went unnoticed). The left side is
     measured at the ALP's solution made feasible, with its slack (feasible objective less the
     dual bound, :func:`_feasible_bracket`); both sides move by at most
     :math:`b` (resp. :math:`2b/(1-\gamma)`) with the error :math:`b` of :math:`V^*`. Reports
@@ -349,11 +367,16 @@ def dfvr_bound_margin(instance):
     one_minus = 1 - mdp.gamma
     V_alp, _, optimality_slack = _feasible_bracket(mdp, Phi, c, alp.theta, alp.lp_result)
     lhs = float(c @ np.abs(exact.V - V_alp))
-    rhs = 2 * fit.error / one_minus
+    # the fit's error recomputed from its theta, not read from the norm it reports
+    fit_error = _fit_error(exact.V, Phi, fit.theta)
+    rhs = 2 * fit_error / one_minus
     lhs_slack = optimality_slack + exact.value_error_bound
     rhs_slack = 2 * (exact.value_error_bound + fit.lp_result.duality_gap) / one_minus
     margin, parts = margin_parts(
         statement=_bound_margin(lhs, rhs, lhs_slack, rhs_slack, value_scale(mdp)),
+        reported_fit_error=within(
+            abs(fit.error - fit_error), _fit_roundoff(exact.V, Phi, fit.theta)
+        ),
         **_promises(mdp, alp, exact, optimality_slack=optimality_slack + fit.lp_result.duality_gap),
     )
     return Outcome(
@@ -528,7 +551,7 @@ def lyapunov_bound_margin(instance):
     V_alp, _, optimality_slack = _feasible_bracket(mdp, Phi, c, alp.theta, alp.lp_result)
     lhs = float(c @ np.abs(exact.V - V_alp))
     factor = 2 * float(c @ psi) / (1 - beta)
-    rhs = factor * fit.error
+    rhs = factor * _fit_error(exact.V, Phi, fit.theta, weights=1.0 / psi)
     lhs_slack = optimality_slack + exact.value_error_bound
     rhs_slack = factor * (exact.value_error_bound / psi.min() + fit.lp_result.duality_gap)
     margin, parts = margin_parts(

@@ -87,3 +87,20 @@ def test_performance_bound_with_the_occupancy_of_the_wrong_chain(monkeypatch, ca
 
     monkeypatch.setattr(checks.claims.alp, "solve_policy_system", untransposed)
     caught("alp-greedy-policy-performance-bound")
+
+
+def test_best_linf_fit_reporting_its_norm_doubled(monkeypatch, caught):
+    """The fit reports twice its error: the bound's right side, read from the report, would
+    have been twice as loose; the claim recomputes it from theta and checks the report."""
+    import dataclasses
+
+    import checks.claims.alp as alp_claims
+
+    original = alp_claims.best_linf_fit
+
+    def fit(V, Phi, **kwargs):
+        result = original(V, Phi, **kwargs)
+        return dataclasses.replace(result, error=2 * result.error)
+
+    monkeypatch.setattr(alp_claims, "best_linf_fit", fit)
+    caught("alp-de-farias-van-roy-bound")
