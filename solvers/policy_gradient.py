@@ -587,8 +587,9 @@ def sample_fisher_matrix(episodes):
     r"""The sample path Fisher matrix :math:`\frac1n\sum_iX_iX_i^\top` of the episodes'
     :func:`path_scores`, shape ``(d, d)``: unbiased for :math:`G_H` (the path Fisher matrix
     of :func:`path_natural_gradient` and of :meth:`theory.lqr.LQR.finite_horizon`)."""
-    X = path_scores(episodes)
-    return X.T @ X / X.shape[0]
+    from theory.divergence import sample_fisher
+
+    return sample_fisher(path_scores(episodes))
 
 
 def episodic_natural_actor_critic(episodes):

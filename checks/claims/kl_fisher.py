@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
+from checks.references import margin_parts, within
 from solvers.steps import IPOPT_EXACT_OPTIONS, natural_gradient_step
 from theory.bounds import empirical_bernstein_radius
 from theory.divergence import Bernoulli, Categorical, Gaussian, SoftmaxPolicyPaths, sample_fisher
@@ -507,7 +508,13 @@ def sample_fisher_margin(instance):
     the range (:func:`theory.bounds.empirical_bernstein_radius`; the logarithm was
     :math:`\ln(20/\alpha)` before, which missed the theorem's factor 2 and doubled the
     level). Margin: the smallest :math:`1 - |\text{error}|/\text{bound}`; the bounds shrink
-    like :math:`1/\sqrt m` (reported)."""
+    like :math:`1/\sqrt m` (reported).
+
+    A statistical bound cannot see a normalization off by a factor :math:`m/(m-1)` (a shift of
+    5e-4 of the estimate at :math:`m = 2000`, well inside the bound), so a second part checks
+    the estimator itself, deterministically: :func:`theory.divergence.sample_fisher` equals
+    :math:`\frac1m\sum_i s_is_i^\top` recomputed here, within the rounding of two sums of
+    :math:`m` products (:math:`2mu` of the largest :math:`\frac1m\sum|s_i||s_i|^\top`)."""
     mdp, H, theta = instance["mdp"], instance["H"], instance["theta"]
     paths = SoftmaxPolicyPaths(mdp, H)
     G = paths.exact_fisher(theta)
@@ -515,19 +522,25 @@ def sample_fisher_margin(instance):
     V = rng.normal(size=(5, G.shape[0]))
     V /= np.linalg.norm(V, axis=1, keepdims=True)
     B = 2 * H**2
-    margins, bounds = [], []
+    margins, bounds, estimator = [], [], 1.0
     for m in (2000, 20000):
         scores = paths.sample_scores(rng, theta, m)
         G_hat = sample_fisher(scores)
+        # the estimator itself, exactly: the mean of the outer products, summed path by path
+        outer = np.einsum("ni,nj->ij", scores, scores) / m
+        size = float(np.einsum("ni,nj->ij", np.abs(scores), np.abs(scores)).max()) / m
+        estimator = min(estimator, within(np.abs(G_hat - outer).max(), 2 * m * U * size))
         for v in V:
             x = (scores @ v) ** 2
             bound = empirical_bernstein_radius(x, B, instance["alpha"] / 20)
             margins.append(1 - abs(v @ G_hat @ v - v @ G @ v) / bound)
             bounds.append(bound)
+    margin, parts = margin_parts(statement=min(margins), estimator=estimator)
     return Outcome(
-        margin=min(margins),
+        margin=margin,
         quantities={
             "H": H,
+            "parts": parts,
             "bound_m2000": float(np.mean(bounds[:5])),
             "bound_m20000": float(np.mean(bounds[5:])),
         },

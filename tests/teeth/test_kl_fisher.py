@@ -150,3 +150,16 @@ def test_natural_gradient_step_multiplying_by_the_metric(monkeypatch, caught):
 
     monkeypatch.setattr(module, "natural_gradient_step", natural_gradient_step)
     caught("natural-gradient-reparam-invariant")
+
+
+def test_sample_fisher_normalized_by_m_minus_one(monkeypatch, caught):
+    """(1/(m-1)) sum s s^T: a shift of m/(m-1) that no statistical bound at these sizes can
+    see; the estimator part recomputes the mean of the outer products."""
+    import checks.claims.kl_fisher as kl_claims
+
+    def unbiased_looking(scores):
+        s = np.asarray(scores, dtype=float)
+        return s.T @ s / (s.shape[0] - 1)
+
+    monkeypatch.setattr(kl_claims, "sample_fisher", unbiased_looking)
+    caught("fisher-sample-estimate-consistent")
