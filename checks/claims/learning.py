@@ -66,11 +66,11 @@ def glie_epsilon(n):
     return min(1.0, 5.0 * n**-0.5)
 
 
-def _runs(instance, learner, **options):
-    r"""The learner's error :math:`\lVert Q - Q^*\rVert_\infty` at the checkpoints, one row per
-    run, and :math:`Q^*`."""
+def _runs(instance, learner, reference=None, **options):
+    r"""The learner's error :math:`\lVert Q - Q_{ref}\rVert_\infty` at the checkpoints, one row
+    per run, and :math:`Q_{ref}` (:math:`Q^*` unless ``reference`` is given)."""
     mdp = instance["mdp"]
-    Q_star = mdp.q_values(optimal_solution(mdp).V)
+    Q_star = mdp.q_values(optimal_solution(mdp).V) if reference is None else reference
     E = instance["episodes"]
     keep = [E // c - 1 for c in CHECKPOINTS]
     errors = []
@@ -88,13 +88,13 @@ def _runs(instance, learner, **options):
     return np.array(errors), Q_star
 
 
-def _convergence(instance, learner, asymptotic_ratio, **options):
+def _convergence(instance, learner, asymptotic_ratio, reference=None, **options):
     r"""Decide that the median run's error falls by more than :math:`\tau = \sqrt{\rho}`
     between the first and the last checkpoint (256 times the experience): :math:`\tau` is the
     geometric midpoint between the ratio :math:`\rho` of a learner converging to :math:`Q^*` at
     its asymptotic rate and the ratio 1 of one that stalls at a bias."""
     mdp = instance["mdp"]
-    errors, Q_star = _runs(instance, learner, **options)
+    errors, Q_star = _runs(instance, learner, reference, **options)
     margin, decision = convergence_toward_zero(
         errors[:, 0], errors[:, -1], instance["alpha"], asymptotic_ratio
     )
@@ -157,6 +157,32 @@ def sarsa_glie_margin(instance):
     the ε-greedy policy decays faster, as :math:`\varepsilon \propto n^{-1/2}`). Measured at
     the thorough budget's level on 30 instances: upper bounds of the median 0.02-0.44."""
     return _convergence(instance, sarsa, SARSA_RATIO, epsilon=glie_epsilon)
+
+
+def sarsa_soft_optimum_margin(instance):
+    r"""Sarsa(0) with a fixed :math:`\varepsilon = 0.5` converges to :math:`Q^\varepsilon`, the
+    action values of the optimal ε-greedy policy (``solvers.learning.sarsa_fixed_point``,
+    certified policy iteration on the ε-soft model). Derived here: the next action is drawn
+    ε-greedily from the current :math:`Q`, so Sarsa's target is an unbiased sample of
+    :math:`T_\varepsilon Q = R + \gamma P[(1-\varepsilon)\max_a Q + \varepsilon\,
+    \mathrm{mean}_a Q]`, a :math:`\gamma`-contraction in the sup norm (a convex combination
+    of the maximum and the mean is a non-expansion); with every pair tried at a rate of at
+    least :math:`\varepsilon/A` and steps :math:`n^{-0.6}`, stochastic approximation of a
+    contraction converges to its fixed point :math:`Q^\varepsilon` w.p. 1. The decision is
+    :func:`q_learning_margin`'s with :math:`Q^\varepsilon` for :math:`Q^*` (visits grow in
+    proportion to the episodes: :math:`\rho = 256^{-0.3}`), refuted when the lower confidence
+    bound of the median error ratio exceeds :math:`\tau = \sqrt\rho`.
+
+    This is the claim that sees Sarsa's bootstrap: under GLIE, Sarsa and Q-learning share the
+    limit :math:`Q^*`, so a Sarsa that bootstraps from the maximum (Q-learning's target), or
+    from the action it just took instead of the next one, still passes
+    ``sarsa-converges-under-glie``; with a fixed ε the two limits differ by the bias that
+    ``sarsa-fixed-epsilon-converges-to-optimal`` computes, and such a learner stalls there
+    (the teeth tests)."""
+    from solvers.learning import sarsa_fixed_point
+
+    soft = sarsa_fixed_point(instance["mdp"], epsilon=FIXED_EPSILON)
+    return _convergence(instance, sarsa, Q_LEARNING_RATIO, soft.Q, epsilon=FIXED_EPSILON)
 
 
 def sarsa_fixed_epsilon_margin(instance):
@@ -229,6 +255,18 @@ CLAIMS = [
         "alpha = inf and sum alpha^2 < inf per pair",
         expect="holds",
         evaluate=sarsa_glie_margin,
+        **_CONVERGENCE,
+    ),
+    Claim(
+        id="sarsa-fixed-epsilon-converges-to-soft-optimum",
+        title="Sarsa(0) with a fixed exploration rate converges to the optimal epsilon-soft Q",
+        statement=r"\varepsilon \equiv 0.5 \Rightarrow Q_t \to Q^\varepsilon:\ "
+        r"\operatorname{med}(e_{256t}/e_t) \le \sqrt{256^{-0.3}}",
+        source="Singh, Jaakkola, Littman & Szepesvari 2000",
+        hypotheses="finite MDP, gamma < 1, a fixed epsilon = 0.5 (every pair tried at a "
+        "positive rate), sum alpha = inf and sum alpha^2 < inf per pair",
+        expect="holds",
+        evaluate=sarsa_soft_optimum_margin,
         **_CONVERGENCE,
     ),
     Claim(

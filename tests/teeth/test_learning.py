@@ -42,3 +42,26 @@ def test_glie_schedule_whose_count_never_advances(monkeypatch, caught):
 
     monkeypatch.setattr(solvers.learning, "_exploration", exploration)
     caught("sarsa-converges-under-glie")
+
+
+def test_sarsa_bootstrapping_from_the_max(monkeypatch, caught):
+    """Sarsa with Q-learning's target: under GLIE both reach Q*, so only the fixed-epsilon
+    claim, whose limit is Q^eps, can tell them apart."""
+    monkeypatch.setattr(learning_claims, "sarsa", solvers.learning.q_learning)
+    caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
+
+
+def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught):
+    """Q(s', a) for Q(s', a'): the bootstrap reads the action of the current step."""
+    import inspect
+
+    source = inspect.getsource(solvers.learning._run)
+    old = "bootstrap = Qs[s2][a2]"
+    assert old in source
+    namespace = dict(vars(solvers.learning))
+    exec(
+        compile(source.replace(old, "bootstrap = Qs[s2][a]"), solvers.learning.__file__, "exec"),
+        namespace,
+    )
+    monkeypatch.setattr(solvers.learning, "_run", namespace["_run"])
+    caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
