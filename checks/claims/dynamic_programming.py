@@ -222,7 +222,104 @@ def greedy_loss_margin(instance):
     )
 
 
+def _exact_solve_fractions(A, b):
+    """``A x = b`` for ``Fraction`` entries, in exact rational arithmetic (Gaussian
+    elimination with partial pivoting by magnitude): a reference with no round-off."""
+    from fractions import Fraction
+
+    n = len(b)
+    M = [list(A[i]) + [b[i]] for i in range(n)]
+    for col in range(n):
+        pivot = max(range(col, n), key=lambda i: abs(M[i][col]))
+        M[col], M[pivot] = M[pivot], M[col]
+        for row in range(col + 1, n):
+            factor = M[row][col] / M[col][col]
+            if factor:
+                M[row] = [x - factor * y for x, y in zip(M[row], M[col], strict=True)]
+    x = [Fraction(0)] * n
+    for row in reversed(range(n)):
+        tail = sum(M[row][j] * x[j] for j in range(row + 1, n))
+        x[row] = (M[row][n] - tail) / M[row][row]
+    return x
+
+
+EVALUATION_METHODS = ("direct", "iterative")
+
+
+def sample_evaluation_instance(rng, max_states=8, method=None):
+    """A small model with every action available, a deterministic or stochastic policy, and
+    the evaluation's method (the claim's strata: the direct and the iterative solve)."""
+    from checks.instances import random_mdp_with_every_action
+
+    mdp = random_mdp_with_every_action(rng, max_states=max_states, gammas=(0.5, 0.9, 0.99, 0.999))
+    S, A = mdp.n_states, mdp.n_actions
+    if rng.random() < 0.5:
+        pi = rng.integers(A, size=S)
+    else:
+        pi = rng.dirichlet(np.ones(A), size=S)
+    drawn = str(rng.choice(list(EVALUATION_METHODS)))
+    return {"mdp": mdp, "pi": pi, "method": drawn if method is None else method}
+
+
+def evaluation_bound_margin(instance):
+    r"""The certified policy evaluation (:meth:`theory.mdp.FiniteMDP.evaluate`, full output) is
+    within its proven ``error_bound`` of the exact value :math:`(I - \gamma P_\pi)^{-1} r_\pi`,
+    computed here in exact rational arithmetic from the floats of the model
+    (:func:`_exact_solve_fractions`: no round-off at all), for the direct and the iterative
+    solve (the strata). The bound is :math:`(\lVert\text{residual}\rVert_\infty +
+    \rho)/(1-\gamma)` (:func:`theory.policy_system.solve_policy_system`: :math:`\lVert(I -
+    \gamma P_\pi)^{-1}\rVert_\infty \le 1/(1-\gamma)`, :math:`\rho` the round-off of the
+    computed residual); every claim that adds an evaluation's bound to a tolerance rests on it.
+    The comparison itself is exact (the float values converted to fractions). Margin :math:`1 -
+    \lVert V - V^\pi\rVert_\infty/\text{bound}`; the share of the bound used is reported (a
+    bound that is valid but far too loose shows there, and in the reference-promise parts of the
+    claims that use it). A factor of :math:`1/(1-\gamma)` dropped from the bound, or a round-off
+    term too small, fails at :math:`\gamma` near 1 (the teeth test)."""
+    from fractions import Fraction
+
+    mdp, pi = instance["mdp"], instance["pi"]
+    result = mdp.evaluate(pi, method=instance["method"], full_output=True)
+    P = mdp.policy_matrix(pi).toarray()
+    r = mdp.policy_reward(pi)
+    S = mdp.n_states
+    system = [
+        [Fraction(int(i == j)) - Fraction(mdp.gamma) * Fraction(float(P[i, j])) for j in range(S)]
+        for i in range(S)
+    ]
+    exact = _exact_solve_fractions(system, [Fraction(float(x)) for x in r])
+    error = max(float(abs(Fraction(float(v)) - x)) for v, x in zip(result.V, exact, strict=True))
+    bound = result.error_bound
+    return Outcome(
+        margin=within(error, bound),
+        quantities={
+            "n_states": S,
+            "gamma": mdp.gamma,
+            "method": result.method,
+            "error": error,
+            "bound": bound,
+            "share_of_bound": error / bound if bound > 0 else 0.0,
+        },
+        tolerance=bound,
+        tolerance_note="the evaluation's own proven bound, against an exact rational solve",
+    )
+
+
 CLAIMS = [
+    Claim(
+        id="policy-evaluation-bound-covers-exact-value",
+        title="A certified policy evaluation is within its bound of the exact value",
+        statement=r"\lVert V - (I - \gamma P_\pi)^{-1}r_\pi\rVert_\infty \le "
+        r"\frac{\lVert (I - \gamma P_\pi)V - r_\pi\rVert_\infty + \rho}{1-\gamma}",
+        source="Puterman 1994 (the Neumann series bound of (I - gamma P)^-1)",
+        hypotheses="finite MDP, 0 <= gamma < 1, any policy; direct or iterative solve",
+        expect="holds",
+        sample=sample_evaluation_instance,
+        evaluate=evaluation_bound_margin,
+        trials=budgets(12, 100, 1000),
+        strata=tuple({"method": method} for method in EVALUATION_METHODS),
+        margin_units="1 - exact error / certified bound",
+        report_columns=[("share of the bound", "share_of_bound")],
+    ),
     Claim(
         id="bellman-operator-contraction",
         title="The Bellman operator is a gamma-contraction in the sup norm",

@@ -145,3 +145,21 @@ def _modules_using(name):
         for key, module in list(sys.modules.items())
         if key.split(".")[0] in ("theory", "solvers") and getattr(module, name, None) is target
     ]
+
+
+def test_evaluation_bound_without_its_condition_factor(monkeypatch, caught):
+    """The residual bound of a policy evaluation without the 1/(1 - gamma) of
+    |(I - gamma P)^-1|: too small by 10 to 1000 on the claim's discounts."""
+    import inspect
+
+    import theory.mdp
+    import theory.policy_system
+
+    source = inspect.getsource(theory.policy_system.solve_policy_system)
+    old = "bound = (residual + roundoff_bound(int(successors), scale_term)) / (1 - gamma)"
+    assert old in source
+    new = "bound = residual + roundoff_bound(int(successors), scale_term)"
+    namespace = dict(vars(theory.policy_system))
+    exec(compile(source.replace(old, new), theory.policy_system.__file__, "exec"), namespace)
+    monkeypatch.setattr(theory.mdp, "solve_policy_system", namespace["solve_policy_system"])
+    caught("policy-evaluation-bound-covers-exact-value")
