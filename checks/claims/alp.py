@@ -326,7 +326,7 @@ def weighted_l1_margin(instance):
 
 
 def _fit_error(V, Phi, theta, weights=None):
-    """:math:`\\max_s w(s)|V(s) - (\\Phi\theta)(s)|` recomputed from a fit's ``theta`` (an upper
+    r""":math:`\max_s w(s)|V(s) - (\Phi\theta)(s)|` recomputed from a fit's ``theta`` (an upper
     bound on the minimum whatever the fit reports; its rounding, a few ulps of the values, is
     covered by the bound's slack of the certified error of :math:`V^*`)."""
     residual = np.abs(V - Phi @ theta)
@@ -334,8 +334,8 @@ def _fit_error(V, Phi, theta, weights=None):
 
 
 def _fit_roundoff(V, Phi, theta):
-    """Two evaluations of the same residual norm differ by at most the rounding of
-    :math:`\\Phi\theta` (``K`` products and sums) and of the subtraction, twice."""
+    r"""Two evaluations of the same residual norm differ by at most the rounding of
+    :math:`\Phi\theta` (``K`` products and sums) and of the subtraction, twice."""
     K = Phi.shape[1]
     size = float(np.abs(V).max()) + float((np.abs(Phi) @ np.abs(theta)).max())
     return 4 * (K + 2) * UNIT_ROUNDOFF * size
