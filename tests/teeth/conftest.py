@@ -54,3 +54,21 @@ def caught(request):
         return summary
 
     return check
+
+
+@pytest.fixture
+def rewritten():
+    """``rewritten(module, name, old, new)``: the function ``module.name`` compiled again from
+    its source with the text ``old`` (which must occur in it) replaced by ``new``, in a copy of
+    the module's namespace: a bug planted inside a function without editing its file. The
+    caller monkeypatches it where the claim looks it up."""
+    import inspect
+
+    def build(module, name, old, new):
+        source = inspect.getsource(getattr(module, name))
+        assert old in source, f"{old!r} is not in {module.__name__}.{name}"
+        namespace = dict(vars(module))
+        exec(compile(source.replace(old, new), module.__file__, "exec"), namespace)
+        return namespace[name]
+
+    return build

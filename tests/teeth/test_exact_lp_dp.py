@@ -89,28 +89,18 @@ def test_reference_evaluation_solves_the_transposed_system(monkeypatch, caught, 
     caught(claim_id)
 
 
-def test_policy_iteration_stopping_with_a_switch_left(monkeypatch, caught):
+def test_policy_iteration_stopping_with_a_switch_left(monkeypatch, caught, rewritten):
     """Policy iteration's stopping test fires while one state would still switch: its value is
     then not V*, and its certificate says so, which the reference-promise part holds to
     REFERENCE_ACCURACY. Reached because the cross-check runs policy iteration from Howard's
     myopic start (from the default warm start one evaluation usually leaves nothing to
     switch)."""
-    import inspect
-
     import checks.claims.exact_lp as exact_lp_claims
-    import solvers.dp
 
-    source = inspect.getsource(solvers.dp.policy_iteration)
-    old = "        if not improve.any():\n"
-    assert old in source
-    namespace = dict(vars(solvers.dp))
-    exec(
-        compile(
-            source.replace(old, "        if improve.sum() <= 1:\n"), solvers.dp.__file__, "exec"
-        ),
-        namespace,
+    early = rewritten(
+        solvers.dp, "policy_iteration", "if not improve.any():", "if improve.sum() <= 1:"
     )
-    monkeypatch.setattr(exact_lp_claims, "policy_iteration", namespace["policy_iteration"])
+    monkeypatch.setattr(exact_lp_claims, "policy_iteration", early)
     caught("bellman-lp-equals-value-iteration")
 
 
@@ -147,19 +137,17 @@ def _modules_using(name):
     ]
 
 
-def test_evaluation_bound_without_its_condition_factor(monkeypatch, caught):
+def test_evaluation_bound_without_its_condition_factor(monkeypatch, caught, rewritten):
     """The residual bound of a policy evaluation without the 1/(1 - gamma) of
     |(I - gamma P)^-1|: too small by 10 to 1000 on the claim's discounts."""
-    import inspect
-
     import theory.mdp
     import theory.policy_system
 
-    source = inspect.getsource(theory.policy_system.solve_policy_system)
-    old = "bound = (residual + roundoff_bound(int(successors), scale_term)) / (1 - gamma)"
-    assert old in source
-    new = "bound = residual + roundoff_bound(int(successors), scale_term)"
-    namespace = dict(vars(theory.policy_system))
-    exec(compile(source.replace(old, new), theory.policy_system.__file__, "exec"), namespace)
-    monkeypatch.setattr(theory.mdp, "solve_policy_system", namespace["solve_policy_system"])
+    loose = rewritten(
+        theory.policy_system,
+        "solve_policy_system",
+        "bound = (residual + roundoff_bound(int(successors), scale_term)) / (1 - gamma)",
+        "bound = residual + roundoff_bound(int(successors), scale_term)",
+    )
+    monkeypatch.setattr(theory.mdp, "solve_policy_system", loose)
     caught("policy-evaluation-bound-covers-exact-value")

@@ -130,16 +130,14 @@ def test_r_max_replaced_by_epsilon_greedy_q_learning(monkeypatch, caught):
     caught("rmax-sample-complexity-polynomial")
 
 
-def test_e3_exploiting_with_a_fixed_action(monkeypatch, caught):
+def test_e3_exploiting_with_a_fixed_action(monkeypatch, caught, rewritten):
     """The exploitation policy "always the first action" instead of the exploitation MDP's
     optimum: on the deterministic families the true loss is then far above beta."""
-    import inspect
-
-    source = inspect.getsource(solvers.exploration.e3)
-    old = "        policy = model.policy[:K]\n"
-    assert old in source
-    patched = source.replace(old, "        policy = np.zeros(K, dtype=np.int64)\n")
-    namespace = dict(vars(solvers.exploration))
-    exec(compile(patched, solvers.exploration.__file__, "exec"), namespace)
-    monkeypatch.setattr(exploration_claims, "e3", namespace["e3"])
+    fixed = rewritten(
+        solvers.exploration,
+        "e3",
+        "policy = model.policy[:K]",
+        "policy = np.zeros(K, dtype=np.int64)",
+    )
+    monkeypatch.setattr(exploration_claims, "e3", fixed)
     caught("e3-explores-then-exploits")

@@ -2,8 +2,6 @@
 of (I - gamma P)^-1 R), an IRL program whose value equations use the transposed policy matrix,
 and a penalty on R instead of |R|."""
 
-import inspect
-
 import numpy as np
 import scipy.sparse as sp
 
@@ -114,28 +112,20 @@ def test_behavioural_cloning_normalized_over_states(monkeypatch, caught):
     caught("behavioural-cloning-recovers-expert")
 
 
-def _patched_projection(monkeypatch, old, new):
-    """``projection_method`` with ``old`` replaced by ``new`` in its source."""
-    import checks.claims.imitation as imitation_claims
-
-    source = inspect.getsource(solvers.imitation.projection_method)
-    assert old in source
-    namespace = dict(vars(solvers.imitation))
-    exec(compile(source.replace(old, new), solvers.imitation.__file__, "exec"), namespace)
-    monkeypatch.setattr(solvers.imitation, "projection_method", namespace["projection_method"])
-    monkeypatch.setattr(imitation_claims, "projection_method", namespace["projection_method"])
-
-
-def test_projection_method_with_half_steps(monkeypatch, caught):
+def test_projection_method_with_half_steps(monkeypatch, caught, rewritten):
     """theta halved: the iterate stops half-way to the projection, and each step removes a
     quarter less than the exact projection does. (A planner that forgets the future, or always
     takes the first action, fails the progress part as well, on 11 of 12 quick trials, but
     never converges: 2000 iterations a trial, two minutes, too slow for a test.)"""
-    _patched_projection(
-        monkeypatch,
+    import checks.claims.imitation as imitation_claims
+
+    halved = rewritten(
+        solvers.imitation,
+        "projection_method",
         "mubar = mubar + theta * step",
         "theta = theta / 2\n        mubar = mubar + theta * step",
     )
+    monkeypatch.setattr(imitation_claims, "projection_method", halved)
     caught("apprenticeship-feature-matching-bound")
 
 

@@ -51,17 +51,8 @@ def test_sarsa_bootstrapping_from_the_max(monkeypatch, caught):
     caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
 
 
-def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught):
+def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught, rewritten):
     """Q(s', a) for Q(s', a'): the bootstrap reads the action of the current step."""
-    import inspect
-
-    source = inspect.getsource(solvers.learning._run)
-    old = "bootstrap = Qs[s2][a2]"
-    assert old in source
-    namespace = dict(vars(solvers.learning))
-    exec(
-        compile(source.replace(old, "bootstrap = Qs[s2][a]"), solvers.learning.__file__, "exec"),
-        namespace,
-    )
-    monkeypatch.setattr(solvers.learning, "_run", namespace["_run"])
+    current = rewritten(solvers.learning, "_run", "bootstrap = Qs[s2][a2]", "bootstrap = Qs[s2][a]")
+    monkeypatch.setattr(solvers.learning, "_run", current)
     caught("sarsa-fixed-epsilon-converges-to-soft-optimum")

@@ -222,39 +222,23 @@ def test_reparam_gradient_without_the_policy_factor(monkeypatch, caught):
     caught("natural-policy-gradient-reparam-invariant")
 
 
-def _patched_power(monkeypatch, replace):
-    """PoWER with one line of its update changed, as ``replace(source) -> source``."""
-    import inspect
-
+def _patched_power(monkeypatch, rewritten, old, new):
+    """PoWER with one line of its update changed (``rewritten`` of the teeth conftest)."""
     import solvers.policy_search as search
 
-    source = replace(inspect.getsource(search.power))
-    namespace = dict(vars(search))
-    exec(compile(source, search.__file__, "exec"), namespace)
-    monkeypatch.setattr(search, "power", namespace["power"])
+    monkeypatch.setattr(search, "power", rewritten(search, "power", old, new))
 
 
-def test_power_keeps_the_worst_rollouts(monkeypatch, caught):
+def test_power_keeps_the_worst_rollouts(monkeypatch, caught, rewritten):
     """The rollouts sorted ascending: the "best" ten are the worst ten (a sign slip)."""
-
-    def worst(source):
-        assert "np.argsort(-tried_returns" in source
-        return source.replace("np.argsort(-tried_returns", "np.argsort(tried_returns")
-
-    _patched_power(monkeypatch, worst)
+    _patched_power(monkeypatch, rewritten, "np.argsort(-tried_returns", "np.argsort(tried_returns")
     caught("power-improves-return")
 
 
-def test_power_averages_every_rollout(monkeypatch, caught):
+def test_power_averages_every_rollout(monkeypatch, caught, rewritten):
     """The selection of the best rollouts dropped: the update averages every rollout so far,
     whose returns are all alike, so the mean barely leaves the average of its own noise."""
-
-    def every(source):
-        old = "best = order[:n_best]"
-        assert old in source
-        return source.replace(old, "best = order")
-
-    _patched_power(monkeypatch, every)
+    _patched_power(monkeypatch, rewritten, "best = order[:n_best]", "best = order")
     caught("power-improves-return")
 
 
