@@ -608,7 +608,122 @@ def beta_figures(records, directory):
     return [path]
 
 
+def _binomial_cdf(k, n, p):
+    r""":math:`P(\mathrm{Bin}(n, p) \le k)` in exact rational arithmetic (``math.comb`` and
+    ``Fraction``), rounded once at the end."""
+    from fractions import Fraction
+
+    p = Fraction(p)
+    return float(sum(math.comb(n, i) * p**i * (1 - p) ** (n - i) for i in range(k + 1)))
+
+
+def sample_bound_arguments(rng):
+    """Arguments of every formula of :mod:`theory.bounds`: a scenario program's size ``d`` and
+    levels, a sample count, a binomial count and level, a sample size for a median."""
+    d = int(rng.integers(1, 8))
+    n = int(rng.integers(5, 60))
+    return {
+        "d": d,
+        "eps": float(rng.choice([0.05, 0.1, 0.2, 0.3])),
+        "delta": float(rng.choice([1e-1, 1e-2, 1e-3])),
+        "N": int(rng.integers(d, 200)),
+        "k": int(rng.integers(0, n + 1)),
+        "n": n,
+        "alpha": float(rng.choice([0.2, 0.05, 1e-3])),
+        "median_n": int(rng.integers(9, 80)),
+        "median_alpha": float(10 ** rng.uniform(-5, -1)),
+    }
+
+
+def bounds_margin(instance):
+    r"""Every closed-form bound of :mod:`theory.bounds` that the claims decide with, against an
+    independent computation in exact arithmetic (so that a wrong formula shows in the claims'
+    own run, not only in the unit tests):
+
+    * ``campi_garatti_tail(N, d, eps)`` :math:`= P(\mathrm{Bin}(N, \varepsilon) \le d-1)`, the
+      sum of ``math.comb`` terms in fractions;
+    * ``campi_garatti_sample_size`` is the smallest :math:`N` with that tail :math:`\le \delta`
+      (checked at :math:`N` and :math:`N - 1`); ``calafiore_campi_sample_size`` the smallest
+      with :math:`d/((N+1)\varepsilon) \le \delta`;
+    * ``clopper_pearson(k, n, alpha)``: the upper end :math:`u` solves :math:`P(\mathrm{Bin}(n,
+      u) \le k) = \alpha/2`, the lower :math:`\ell` solves :math:`P(\mathrm{Bin}(n, \ell) \ge
+      k) = \alpha/2` (0 at :math:`k = 0`, 1 at :math:`k = n`);
+    * ``median_confidence_interval`` takes the order statistics of rank :math:`k` and
+      :math:`n-k+1`, :math:`k` the largest with :math:`2P(\mathrm{Bin}(n, 1/2) \le k-1) \le
+      \alpha`, and ``order_statistic_draws`` is the smallest :math:`n` with :math:`2^{-n} \le
+      \alpha`.
+
+    Tolerances: the tails and sizes are compared in relative terms within :math:`10^{-9}` (the
+    regularized incomplete beta function of :func:`scipy.special.bdtr` is accurate to about
+    :math:`10^{-14}` relative here; the sizes' comparisons are exact up to that); the
+    Clopper-Pearson equations within :math:`10^{-7}` relative (the beta quantile's root
+    finding); the ranks exactly. Margin: 1, or -1 for any part that fails (each part is an
+    identity; the parts are reported)."""
+    from theory.bounds import (
+        calafiore_campi_sample_size,
+        campi_garatti_sample_size,
+        campi_garatti_tail,
+        clopper_pearson,
+        median_confidence_interval,
+        order_statistic_draws,
+    )
+
+    d, eps, delta, N = instance["d"], instance["eps"], instance["delta"], instance["N"]
+    k, n, alpha = instance["k"], instance["n"], instance["alpha"]
+    parts = {}
+    exact = _binomial_cdf(d - 1, N, eps)
+    parts["campi_garatti_tail"] = abs(campi_garatti_tail(N, d, eps) - exact) <= 1e-9 * exact
+    size = campi_garatti_sample_size(d, eps, delta)
+    parts["campi_garatti_sample_size"] = _binomial_cdf(d - 1, size, eps) <= delta * (
+        1 + 1e-9
+    ) and _binomial_cdf(d - 1, size - 1, eps) > delta * (1 - 1e-9)
+    cc = calafiore_campi_sample_size(d, eps, delta)
+    parts["calafiore_campi_sample_size"] = d / ((cc + 1) * eps) <= delta * (1 + 1e-12) and d / (
+        cc * eps
+    ) > delta * (1 - 1e-12)
+    lower, upper = clopper_pearson(k, n, alpha)
+    upper_ok = (
+        upper == 1.0
+        if k == n
+        else math.isclose(_binomial_cdf(k, n, upper), alpha / 2, rel_tol=1e-7)
+    )
+    lower_ok = (
+        lower == 0.0
+        if k == 0
+        else math.isclose(1 - _binomial_cdf(k - 1, n, lower), alpha / 2, rel_tol=1e-7)
+    )
+    parts["clopper_pearson"] = upper_ok and lower_ok
+    m, a = instance["median_n"], instance["median_alpha"]
+    ranks = [j for j in range(1, (m + 1) // 2 + 1) if 2 * _binomial_cdf(j - 1, m, 0.5) <= a]
+    if ranks:
+        expected = (float(max(ranks)), float(m - max(ranks) + 1))
+        parts["median_interval"] = median_confidence_interval(np.arange(1.0, m + 1), a) == expected
+    draws = order_statistic_draws(a)
+    parts["order_statistic_draws"] = 0.5**draws <= a < 0.5 ** (draws - 1)
+    failed = sorted(name for name, ok in parts.items() if not ok)
+    return Outcome(
+        margin=-1.0 if failed else 1.0,
+        quantities={"failed_parts": failed, "parts": {k: bool(v) for k, v in parts.items()}},
+        tolerance=1e-9,
+        tolerance_note="exact binomial sums; relative 1e-9 (tails), 1e-7 (beta quantiles)",
+    )
+
+
 CLAIMS = [
+    Claim(
+        id="bound-formulas-match-exact-computation",
+        title="The closed-form bounds the claims decide with agree with exact computation",
+        statement=r"\text{CG tail} = P(\mathrm{Bin}(N,\varepsilon) \le d-1),\ "
+        r"\text{CP ends, median ranks, sample sizes by their definitions}",
+        source="Campi & Garatti 2008; Calafiore & Campi 2005; Clopper & Pearson 1934",
+        hypotheses="the formulas' own definitions, computed in exact rational arithmetic",
+        expect="holds",
+        sample=sample_bound_arguments,
+        evaluate=bounds_margin,
+        trials=budgets(20, 200, 1000),
+        margin_units="1 when every identity holds, -1 otherwise",
+        report_columns=[],
+    ),
     Claim(
         id="scenario-calafiore-campi",
         title="Calafiore-Campi: N >= d/(eps delta) - 1 scenarios give P(V > eps) <= delta",

@@ -40,3 +40,40 @@ def test_sampled_alp_that_ignores_its_sample(monkeypatch, caught):
 
     monkeypatch.setattr(scenario, "sampled_alp", full_alp)
     caught("sampled-alp-approaches-full-alp")
+
+
+def test_campi_garatti_tail_summing_one_term_too_many(monkeypatch, caught):
+    """P(Bin(N, eps) <= d) for P(Bin(N, eps) <= d - 1): an off-by-one in the support count."""
+    import theory.bounds
+
+    monkeypatch.setattr(
+        theory.bounds, "campi_garatti_tail", lambda N, d, eps: float(special.bdtr(d, N, eps))
+    )
+    caught("bound-formulas-match-exact-computation")
+
+
+def test_clopper_pearson_with_each_side_at_the_full_level(monkeypatch, caught):
+    """The beta quantiles at alpha and 1 - alpha instead of alpha/2 and 1 - alpha/2."""
+    import theory.bounds
+
+    original = theory.bounds.clopper_pearson
+    monkeypatch.setattr(theory.bounds, "clopper_pearson", lambda k, n, a: original(k, n, 2 * a))
+    caught("bound-formulas-match-exact-computation")
+
+
+def test_median_interval_one_rank_too_far_out(monkeypatch, caught):
+    """The order statistics of rank k - 1 and n - k + 2 (a wider interval than the level)."""
+    import numpy as np
+
+    import theory.bounds
+
+    original = theory.bounds.median_confidence_interval
+
+    def wider(x, alpha):
+        lo, hi = original(x, alpha)
+        x = np.sort(np.asarray(x, dtype=float))
+        i, j = int(np.searchsorted(x, lo)), int(np.searchsorted(x, hi))
+        return float(x[max(i - 1, 0)]), float(x[min(j + 1, x.size - 1)])
+
+    monkeypatch.setattr(theory.bounds, "median_confidence_interval", wider)
+    caught("bound-formulas-match-exact-computation")
