@@ -508,7 +508,7 @@ def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
     }
 
 
-def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=20_000):
+def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=2000):
     r"""The fixed point of intra-option Q-learning's *expected* update under random actions,
     built from the learner's own target (``solvers.options._intra_target``, the formula under
     test): a deterministic option :math:`o` is updated at :math:`s` when the action drawn is
@@ -516,7 +516,10 @@ def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=20_0
     \beta_o(s'), Q(s', o), \max_{o' \ni s'}Q(s', o'))]` (the reward alone at a terminal
     :math:`s'`), so its stationary point solves :math:`Q = F(Q)` for that expectation.
     Iterated from 0 until a sweep changes :math:`Q` by at most ``tol`` (at most
-    ``max_sweeps``). Returns ``(Q, change)``, the last sweep's change."""
+    ``max_sweeps``: a correct target contracts by :math:`\gamma = 0.9` a sweep and needs about
+    300; a target that does not contract stops there, and the caller's tolerance, which adds
+    :math:`\gamma\,\text{change}/(1-\gamma)`, stays honest). Returns ``(Q, change)``, the
+    last sweep's change."""
     from solvers.options import _intra_target
 
     S, A = mdp.n_states, mdp.n_actions
