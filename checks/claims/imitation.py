@@ -255,6 +255,10 @@ def sample_unidentified(rng):
     }
 
 
+# the candidates that may refute: not 0, not a positive multiple or a shift of the true reward
+REFUTING = ("shaped", "negated")
+
+
 def unidentified_margin(instance):
     r"""The statement refuted: *the rewards under which the expert is optimal are the positive
     multiples of the true one, up to a constant shift* (the reward would then be recoverable
@@ -268,10 +272,13 @@ def unidentified_margin(instance):
     a shift of the true reward. :math:`R = 0` and :math:`R + 1` also make the expert optimal
     and are verified and reported, but decide nothing: they are the degeneracies the statement
     allows (an earlier version let :math:`R = 0` refute it, with margin exactly −1 on every
-    instance).
+    instance). A second refuting candidate, :math:`-R`, covers the models where shaping is
+    itself degenerate: with two states whose actions share their transitions, every centred
+    reward is a multiple of the true one, shaping gives a positive one (2 of 250 thorough
+    trials at seed 1), and every policy is optimal, so :math:`-R` is verified there.
 
-    Margin: minus the shaped reward's centred :math:`1 - \cos` when verified, +1 if it is not
-    (the statement would stand on this instance)."""
+    Margin: minus the largest centred :math:`1 - \cos` among the verified refuting candidates
+    (shaped, negated), +1 if none is (the statement would stand on this instance)."""
     from theory.shaping import potential_shaping
 
     mdp, R, expert = instance["mdp"], instance["R_true"], instance["expert"]
@@ -280,6 +287,7 @@ def unidentified_margin(instance):
         "zero": mdp.with_state_reward(np.zeros_like(R)),
         "shifted": mdp.with_state_reward(R + 1.0),
         "shaped": potential_shaping(true_model, instance["potential"]),
+        "negated": mdp.with_state_reward(-R),
     }
     verified, gaps = {}, {}
     reference = true_model.R - true_model.R.mean()
@@ -290,9 +298,9 @@ def unidentified_margin(instance):
         tol = exact.value_error_bound + expert_value.error_bound
         verified[name] = suboptimality <= tol
         gaps[name] = _direction_gap(model.R - model.R.mean(), reference)
-    refutes = verified["shaped"] and gaps["shaped"] > 1e-9
+    refuting = [gaps[name] for name in REFUTING if verified[name] and gaps[name] > 1e-9]
     return Outcome(
-        margin=-gaps["shaped"] if refutes else 1.0,
+        margin=-max(refuting) if refuting else 1.0,
         quantities={
             "n_states": mdp.n_states,
             "verified": verified,
