@@ -48,16 +48,47 @@ def _absorbing(rng, S, A, gamma):
     return FiniteMDP.from_dense(P, rng.normal(size=(S, A)), gamma)
 
 
-def sample_perturbation(rng, max_states=12, tight_share=0.25):
-    """A random MDP and a perturbation of it (rewards and transitions), or the tight family
-    (an absorbing chain with every reward shifted by the same amount), and a stochastic
-    policy."""
-    if rng.random() < tight_share:
+def _two_level(rng, S, A, gamma):
+    r"""A model ``M'`` whose every row is the same distribution on states 0 (low) and 1 (high),
+    with rewards between theirs and equal across actions, so that every state's value lies in
+    :math:`[V'(0), V'(1)]` whatever the policy; and ``M``, every row moving
+    :math:`\varepsilon_P/2` of its mass from the low state to the high one and every reward
+    raised by :math:`\varepsilon_R > 0`. Then :math:`(R - R') + \gamma(P - P')V' =
+    \varepsilon_R + \gamma\varepsilon_P\,\mathrm{span}(V')/2` in every state, and
+    :math:`V - V'` is that constant over :math:`1 - \gamma`: the bound, attained with its
+    transition term."""
+    low, high = sorted(rng.uniform(-1, 1, size=2))
+    r_state = np.concatenate([[low, high], rng.uniform(low, high, size=S - 2)])
+    q_low = float(rng.uniform(0.3, 0.9))
+    epsilon_P = float(rng.uniform(0.05, 0.5))
+    epsilon_R = float(rng.uniform(0.01, 0.5))
+
+    def model(q_low, shift):
+        P = np.zeros((A, S, S))
+        P[:, :, 0], P[:, :, 1] = q_low, 1.0 - q_low
+        return FiniteMDP.from_dense(P, np.repeat(r_state[:, None] + shift, A, axis=1), gamma)
+
+    return model(q_low - epsilon_P / 2, epsilon_R), model(q_low, 0.0)
+
+
+PERTURBATION_FAMILIES = ("tight", "tight-transitions", "random")
+
+
+def sample_perturbation(rng, max_states=12, family=None):
+    """A random MDP and a perturbation of it (rewards and transitions), or one of the tight
+    families: ``tight`` (an absorbing chain with every reward shifted by the same amount) and
+    ``tight-transitions`` (:func:`_two_level`), and a stochastic policy. ``family`` None draws
+    one: tight and tight-transitions a quarter each."""
+    if family is None:
+        family = PERTURBATION_FAMILIES[int(rng.choice(3, p=[0.25, 0.25, 0.5]))]
+    if family == "tight":
         S, A = int(rng.integers(2, max_states + 1)), int(rng.integers(1, 4))
         mdp = _absorbing(rng, S, A, float(rng.choice([0.5, 0.9, 0.99])))
         shift = float(rng.uniform(-1, 1))
         other = FiniteMDP(mdp.P, mdp.R + shift, mdp.gamma)
-        family = "tight"
+    elif family == "tight-transitions":
+        S, A = int(rng.integers(2, max_states + 1)), int(rng.integers(1, 4))
+        mdp, other = _two_level(rng, S, A, float(rng.choice([0.5, 0.9, 0.99])))
     else:
         for _ in range(100):
             mdp = random_finite_mdp(rng, min_states=2, max_states=max_states)
@@ -65,7 +96,6 @@ def sample_perturbation(rng, max_states=12, tight_share=0.25):
                 break
         scale = float(rng.choice([1e-3, 0.1, 1.0]))
         other = _perturbed(rng, mdp, scale, float(rng.choice([0.0, 0.01, 0.3])))
-        family = "random"
     pi = rng.random((mdp.n_states, mdp.n_actions)) + 0.05
     return {
         "family": family,
@@ -80,9 +110,11 @@ def simulation_lemma_margin(instance):
     :math:`V - V' = (I-\gamma P^\pi)^{-1}[(R^\pi - R'^\pi) + \gamma(P^\pi - P'^\pi)V']`, the left
     side from two certified policy evaluations, the right from a third certified solve;
     (b) :math:`\lVert V - V'\rVert_\infty \le (\varepsilon_R + \gamma\varepsilon_P\,\mathrm{span}
-    (V')/2)/(1-\gamma)`; and, on the tight family (every policy's chain is one absorbing state,
-    every reward shifted by :math:`\varepsilon_R`), (c) the bound is attained:
-    :math:`\lVert V - V'\rVert_\infty` equals it.
+    (V')/2)/(1-\gamma)`; and, on the two tight families (c) the bound is attained:
+    :math:`\lVert V - V'\rVert_\infty` equals it. On ``tight`` (every policy's chain is one
+    absorbing state, every reward shifted by :math:`\varepsilon_R`) only the reward term is
+    nonzero; on ``tight-transitions`` (:func:`_two_level`) both are, so a bound with its
+    discount, its half or its span miscomputed is not attained.
 
     Tolerances: the proven error bounds of the three solves, the round-off of the right-hand
     side (rows of :math:`k` entries: :math:`(k+3)u` times its absolute size) and the error of
@@ -98,7 +130,7 @@ def simulation_lemma_margin(instance):
         "exact_form": within(gap, identity_tol),
         "bound": within(excess, bound_tol),
     }
-    if instance["family"] == "tight":
+    if instance["family"] in ("tight", "tight-transitions"):
         parts["attained"] = within(abs(size - lemma.bound), bound_tol)
     margin, parts = margin_parts(**parts)
     return Outcome(
@@ -792,7 +824,7 @@ CLAIMS = [
         sample=sample_perturbation,
         evaluate=simulation_lemma_margin,
         trials=budgets(20, 200, 1000),
-        strata=({"tight_share": 1.0}, {"tight_share": 0.0}),  # each family by trial index
+        strata=tuple({"family": f} for f in PERTURBATION_FAMILIES),  # each family by trial index
         margin_units="1 - error / tolerance (smallest part)",
         report_columns=[("tightness", "tightness"), ("eps_P", "epsilon_P")],
     ),

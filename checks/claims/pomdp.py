@@ -195,6 +195,23 @@ def _history_tree_value(pomdp, history, horizon):
     return value(paths, weights, horizon) / weights.sum()
 
 
+def _batched_update_gap(pomdp, action, rel_tol):
+    """One call updating a batch of beliefs, each with its own observation (the most likely
+    one under it), against one call per belief: a margin within ``rel_tol`` (entrywise
+    relative). The batch holds ``S`` beliefs, so that a likelihood matrix taken the wrong way
+    round still has the batch's shape."""
+    S, Z = pomdp.n_states, pomdp.n_observations
+    rng = np.random.default_rng(S * 7919 + Z)
+    beliefs = rng.dirichlet(np.ones(S), size=S)
+    likely = (pomdp.predict(beliefs, action) @ pomdp.observation(action)).argmax(axis=1)
+    batch = pomdp.update(beliefs, action, likely).beliefs
+    one = np.vstack(
+        [pomdp.update(b, action, int(o)).beliefs[0] for b, o in zip(beliefs, likely, strict=True)]
+    )
+    gap = np.abs(batch - one) / np.maximum(one, np.finfo(float).tiny)
+    return within(float(gap.max()), rel_tol)
+
+
 def belief_update_margin(instance):
     r"""The filter :math:`b_{t+1} \propto O(o\mid\cdot,a)\,T_a^\top b_t` equals the posterior
     over the hidden state computed by enumerating every hidden state sequence.
@@ -204,7 +221,9 @@ def belief_update_margin(instance):
     a relative error of at most :math:`(2S + 2)u` per entry, and the steps' errors add:
     :math:`H(2S+2)u`. The enumeration multiplies :math:`2H + 1` factors per sequence and sums
     :math:`S^{H+1}` sequences (twice, with the normalisation): :math:`(2H + 2S^{H+1} + 1)u`.
-    Margin :math:`1 - \max_s |b(s) - p(s)|/(\text{tol}\cdot p(s))`. On Tiger, the anchors of
+    Margin :math:`1 - \max_s |b(s) - p(s)|/(\text{tol}\cdot p(s))`. A batch of :math:`S`
+    beliefs updated in one call, each with its own observation, must equal the updates one
+    belief at a time (the same arithmetic, so to the same tolerance). On Tiger, the anchors of
     two listens from the uniform prior are checked too (0.85, then
     :math:`p^2/(p^2 + (1-p)^2)` for accuracy :math:`p`), to :math:`8u`.
     """
@@ -221,6 +240,7 @@ def belief_update_margin(instance):
     worst = float((error[positive] / exact[positive]).max(initial=0.0))
     parts = {"statement": within(worst, rel_tol)}
     parts["zero_where_impossible"] = within(float(error[~positive].max(initial=0.0)), 0.0)
+    parts["batched"] = _batched_update_gap(pomdp, actions[0], rel_tol)
     if instance["family"] == "tiger":
         p = float(pomdp.observation(0)[0, 0])
         once = pomdp.update(pomdp.initial, 0, 0).beliefs[0, 0]

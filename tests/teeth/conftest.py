@@ -14,10 +14,18 @@ from checks.registry import get_claim
 from checks.runner import run_trials, summarize
 
 
-def run_claim(claim_id, *, budget="quick", seed=0):
+def run_claim(claim_id, *, budget="quick", seed=0, stop_at_first_failure=False):
+    """The claim's trials on ``budget``; with ``stop_at_first_failure``, a theorem's run ends at
+    its first trial with a finite negative margin (that trial alone makes the verdict
+    unexpected, so the rest cannot change what the teeth test asserts)."""
     claim = get_claim(claim_id)
     tasks = [(claim_id, t) for t in range(claim.trials[budget])]
-    records = list(run_trials(tasks, root_seed=seed, budget=budget))
+    records = []
+    for record in run_trials(tasks, root_seed=seed, budget=budget):
+        records.append(record)
+        failed = record["margin"] is not None and record["margin"] < 0
+        if stop_at_first_failure and claim.expect == "holds" and failed:
+            break
     return summarize(claim, records), records
 
 
@@ -27,13 +35,15 @@ def caught(request):
     is unexpected and at least one trial has a finite negative margin (not merely an error).
     Returns the summary. With ``TEETH_REPORT=path`` set, each result is appended to that file as
     one JSON line (test, claim, trials, failed, worst margin), for the record of what each
-    planted bug does."""
+    planted bug does; without it, a theorem's run stops at its first failing trial."""
 
     def check(claim_id, *, budget="quick", seed=0):
-        summary, records = run_claim(claim_id, budget=budget, seed=seed)
+        report = os.environ.get("TEETH_REPORT")
+        summary, records = run_claim(
+            claim_id, budget=budget, seed=seed, stop_at_first_failure=not report
+        )
         failing = [r for r in records if r["margin"] is not None and r["margin"] < 0]
         errors = [r["error"].splitlines()[0] for r in records if r["error"]]
-        report = os.environ.get("TEETH_REPORT")
         if report:
             with open(report, "a") as out:
                 out.write(
@@ -58,17 +68,21 @@ def caught(request):
 
 @pytest.fixture
 def rewritten():
-    """``rewritten(module, name, old, new)``: the function ``module.name`` compiled again from
-    its source with the text ``old`` (which must occur in it) replaced by ``new``, in a copy of
-    the module's namespace: a bug planted inside a function without editing its file. The
-    caller monkeypatches it where the claim looks it up."""
+    """``rewritten(module, name, old, new)``: the function ``module.name`` (or the method
+    ``module.Class.method``, named ``"Class.method"``) compiled again from its source with the
+    text ``old`` (which must occur in it) replaced by ``new``, in a copy of the module's
+    namespace: a bug planted inside a function without editing its file. The caller
+    monkeypatches it where the claim looks it up."""
+    import functools
     import inspect
+    import textwrap
 
     def build(module, name, old, new):
-        source = inspect.getsource(getattr(module, name))
+        target = functools.reduce(getattr, name.split("."), module)
+        source = textwrap.dedent(inspect.getsource(target))
         assert old in source, f"{old!r} is not in {module.__name__}.{name}"
         namespace = dict(vars(module))
         exec(compile(source.replace(old, new), module.__file__, "exec"), namespace)
-        return namespace[name]
+        return namespace[name.split(".")[-1]]
 
     return build

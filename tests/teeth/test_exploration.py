@@ -1,5 +1,6 @@
 """Teeth of the exploration claims: a simulation lemma whose exact form evaluates the
-transition term at V instead of V' or whose bound forgets the horizon factor 1/(1 - gamma),
+transition term at V instead of V', whose bound forgets the horizon factor 1/(1 - gamma), or
+whose transition term drops its discount, its half or takes the span as a sum,
 an L1 concentration radius whose exponent is read as 2 n eps^2, R-max routing its unknown
 pairs to a pessimistic value, and E3 with an escape probability that looks one step ahead, its
 escape test reversed, or wandering that repeats the most tried action."""
@@ -8,6 +9,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 import checks.claims.exploration as exploration_claims
 import solvers.exploration
@@ -39,6 +41,25 @@ def test_simulation_lemma_bound_without_the_horizon_factor(monkeypatch, caught):
         result = original(mdp, other, pi)
         return dataclasses.replace(result, bound=result.bound * (1 - mdp.gamma))
 
+    monkeypatch.setattr(exploration_claims, "simulation_lemma", lemma)
+    caught("simulation-lemma-bound")
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("gamma * epsilon_P * span / 2", "epsilon_P * span / 2"),  # the discount dropped
+        ("epsilon_P * span / 2)", "epsilon_P * span)"),  # the half forgotten
+        ("V2.max() - V2.min()", "V2.max() + V2.min()"),  # the span as a sum
+    ],
+    ids=["without-gamma", "without-the-half", "span-as-a-sum"],
+)
+def test_simulation_lemma_bound_with_its_transition_term_miscomputed(
+    monkeypatch, caught, rewritten, old, new
+):
+    """A looser bound still holds everywhere: only the family that attains it with the
+    transition term (tight-transitions) sees it."""
+    lemma = rewritten(theory.exploration, "simulation_lemma", old, new)
     monkeypatch.setattr(exploration_claims, "simulation_lemma", lemma)
     caught("simulation-lemma-bound")
 

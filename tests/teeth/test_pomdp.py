@@ -1,5 +1,6 @@
 """Teeth of the POMDP claims: a filter that applies the observation to the state before the
-move, or predicts with the untransposed transition matrix; a backup without the discount; a
+move, predicts with the untransposed transition matrix, or updates a batch of beliefs with its
+likelihood matrix untransposed; a backup without the discount; a
 pruning that loses a vector or bounds the witness with the wrong sign; QMDP with the wrong
 sign of the maximum; and a point-based backup that swaps the maximum over actions and the sum
 over observations."""
@@ -33,6 +34,15 @@ def test_value_of_a_history_filtered_with_the_state_before_the_move(monkeypatch,
     value of the filtered belief part."""
     monkeypatch.setattr(FinitePOMDP, "update", _buggy_update())
     caught("belief-sufficient-statistic")
+
+
+def test_batched_update_with_the_likelihood_matrix_untransposed(monkeypatch, caught, rewritten):
+    """A batch of beliefs, one observation each: the likelihood must be (beliefs, states)."""
+    import theory.pomdp
+
+    update = rewritten(theory.pomdp, "FinitePOMDP.update", "[:, obs].T", "[:, obs]")
+    monkeypatch.setattr(FinitePOMDP, "update", update)
+    caught("belief-update-bayes")
 
 
 def test_prediction_with_the_untransposed_transition_matrix(monkeypatch, caught):
