@@ -62,7 +62,7 @@ import sys
 import tempfile
 import time
 import tokenize
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -433,7 +433,9 @@ def cmd_hunt(args):
         return _hunt_one(site, claims_for(site), args.timeout)
 
     with ThreadPoolExecutor(args.workers) as pool, open(args.out, "a") as out:
-        for k, result in enumerate(pool.map(one, todo), 1):
+        # written as each finishes, so that an interrupted hunt keeps all it has found
+        finished = as_completed([pool.submit(one, site) for site in todo])
+        for k, result in enumerate((f.result() for f in finished), 1):
             out.write(json.dumps(result) + "\n")
             out.flush()
             status = result["caught_by"] or ("SURVIVED" if result["reached"] else "NOT REACHED")

@@ -1143,6 +1143,50 @@ def _median_upper_bound(differences, alpha):
     return upper, upper / max(abs(median), 1e-300)
 
 
+def _euler_as_state_space_gap(weights):
+    r"""Direct Euler integration of a primitive (:meth:`MovementPrimitive.integrate`) against
+    the same Euler scheme written as the affine recursion :math:`s_{t+1} = Ms_t + c_t` on
+    :math:`s = (y, z)`, with :math:`M = \begin{pmatrix}1 & \Delta t\\ -\alpha_z\beta_z\Delta t &
+    1 - \alpha_z\Delta t\end{pmatrix}`, :math:`c_t = (0, (\alpha_z\beta_z g + f(x_t))\Delta t)`
+    and :math:`x_t = (1 - \alpha_x\Delta t)^t`, the basis built here from the module
+    docstring's definition; on a primitive with :math:`y_0 \ne 0` and :math:`g < y_0` (the
+    PoWER task has :math:`y_0 = 0`, where a forcing scale :math:`g + y_0` for :math:`g - y_0`
+    would go unseen). Tolerance: each step of either form rounds each component by at most
+    :math:`6u` of the largest magnitude :math:`m` among states and inputs, and the rounding of
+    step :math:`k` is carried to the end by :math:`M^{T-k}`:
+    :math:`2\cdot 6u\,m\sum_{k<T}\lVert M^k\rVert_\infty`. A margin within it."""
+    from theory.movement_primitive import MovementPrimitive
+
+    primitive = MovementPrimitive(start=0.3, goal=-0.5)
+    n, T, dt = primitive.n_basis, primitive.steps, primitive.dt
+    az, bz, ax, g, y0 = (
+        primitive.alpha_z,
+        primitive.beta_z,
+        primitive.alpha_x,
+        primitive.goal,
+        primitive.start,
+    )
+    centres = np.exp(-ax * np.arange(n) / (n - 1))
+    widths = 1.0 / np.diff(centres) ** 2
+    widths = np.append(widths, widths[-1])
+    x = (1.0 - ax * dt) ** np.arange(T)
+    psi = np.exp(-widths * (x[:, None] - centres) ** 2)
+    force = psi @ weights / psi.sum(axis=1) * x * (g - y0)
+    M = np.array([[1.0, dt], [-az * bz * dt, 1.0 - az * dt]])
+    inputs = np.column_stack([np.zeros(T), (az * bz * g + force) * dt])
+    state, ys = np.array([y0, 0.0]), np.empty(T)
+    for t in range(T):
+        state = M @ state + inputs[t]
+        ys[t] = state[0]
+    direct = primitive.integrate(weights)
+    magnitude = max(float(np.abs(ys).max()), float(np.abs(inputs).max()) / dt, 1.0)
+    power, carried = np.eye(2), 0.0
+    for _ in range(T):
+        carried += np.abs(power).sum(axis=1).max()
+        power = M @ power
+    return within(float(np.abs(direct - ys).max()), 12 * UNIT_ROUNDOFF * magnitude * carried)
+
+
 def power_margin(instance):
     r"""PoWER on the DMP surrogate (:mod:`theory.movement_primitive`, Kober's sample task)
     improves its return, and at equal rollouts (1000) ends above finite-difference and vanilla
@@ -1169,7 +1213,10 @@ def power_margin(instance):
     largest magnitude among the start's trajectory and the response columns: each of the
     :math:`n + 1` integrations behind the response and the direct one makes :math:`T` steps,
     each with a rounding of a few ulps of the quantities it adds, carried forward by a stable
-    (contracting) recurrence; :math:`\exp(-\lvert\cdot\rvert)` is 1-Lipschitz.
+    (contracting) recurrence; :math:`\exp(-\lvert\cdot\rvert)` is 1-Lipschitz. Cross-check
+    (vi): direct Euler integration against the affine state-space recursion, on a primitive with
+    a nonzero start (:func:`_euler_as_state_space_gap`): (v) compares two uses of the same
+    integrator, which share its bugs.
     """
     from solvers.policy_search import finite_difference_search, likelihood_ratio_search, power
     from theory.movement_primitive import MovementPrimitive
@@ -1219,6 +1266,7 @@ def power_margin(instance):
     scale = max(1.0, float(np.abs(free).max()), float(np.abs(Phi).max()))
     tolerance = 10 * primitive.steps * UNIT_ROUNDOFF * (1 + np.abs(theta).sum()) * scale
     parts["return_two_ways"] = within(abs(direct - runs[0].returns[-1]), tolerance)
+    parts["euler_as_state_space"] = _euler_as_state_space_gap(theta)
     margin, parts = margin_parts(**parts)
 
     def median_curve(searches):

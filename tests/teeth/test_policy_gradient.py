@@ -1,6 +1,7 @@
 """Teeth of the policy-gradient claims, each test naming its planted bug: among them a Fisher
 matrix without the occupancy weights, a "natural" step that is the vanilla gradient, a plateau
-ascent whose natural direction keeps the occupancy, and PoWER keeping its worst rollouts."""
+ascent whose natural direction keeps the occupancy, PoWER keeping its worst rollouts, and a
+movement primitive whose forcing term is scaled by g + y0."""
 
 import numpy as np
 
@@ -239,6 +240,19 @@ def test_power_averages_every_rollout(monkeypatch, caught, rewritten):
     """The selection of the best rollouts dropped: the update averages every rollout so far,
     whose returns are all alike, so the mean barely leaves the average of its own noise."""
     _patched_power(monkeypatch, rewritten, "best = order[:n_best]", "best = order")
+    caught("power-improves-return")
+
+
+def test_movement_primitive_forcing_scaled_by_goal_plus_start(monkeypatch, caught, rewritten):
+    """The forcing term scaled by g + y0 for g - y0: invisible on the PoWER task (y0 = 0) and
+    in the linear response (built by the same integrator), seen by the state-space recursion
+    on a primitive with y0 != 0."""
+    import theory.movement_primitive as dmp
+
+    integrate = rewritten(
+        dmp, "MovementPrimitive.integrate", "self.goal - self.start", "self.goal + self.start"
+    )
+    monkeypatch.setattr(dmp.MovementPrimitive, "integrate", integrate)
     caught("power-improves-return")
 
 
