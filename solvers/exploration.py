@@ -121,8 +121,9 @@ class RMaxPlan:
     known pairs (``V_true_known``, ``None`` without ``audit``) and its span over all the
     model's states (``span``, the absorbing state included), the known pairs' largest L1 error
     ``epsilon_P``, the certified ``error_bound`` of the solves (the larger), the greedy
-    ``policy`` and the ``known_pairs`` (rows ``s * A + a``; the known set in force from
-    ``step`` on)."""
+    ``policy``, the ``known_pairs`` (rows ``s * A + a``; the known set in force from
+    ``step`` on) and the model's ``estimated_rows`` of those pairs (over its ``S + 1`` states:
+    what the plan was made with, for an audit independent of ``epsilon_P``)."""
 
     step: int
     known: int
@@ -133,6 +134,7 @@ class RMaxPlan:
     error_bound: float
     policy: np.ndarray
     known_pairs: np.ndarray
+    estimated_rows: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -365,9 +367,8 @@ def r_max(mdp, *, steps, rng, m, r_max=None, start=None, epsilon=0.1, audit=True
         began_plan = time.perf_counter()
         warm = None if policy is None else np.append(policy, 0)
         how = _evaluation(S + 1)
-        model = policy_iteration(
-            _model(counts, rewards, known, r_max, gamma), policy0=warm, evaluation=how
-        )
+        agent_model = _model(counts, rewards, known, r_max, gamma)
+        model = policy_iteration(agent_model, policy0=warm, evaluation=how)
         bound, ideal_values, span = model.error_bound, None, float(np.ptp(model.V_policy))
         if audit:
             ideal = policy_iteration(
@@ -391,6 +392,7 @@ def r_max(mdp, *, steps, rng, m, r_max=None, start=None, epsilon=0.1, audit=True
                 error_bound=bound,
                 policy=policy.copy(),
                 known_pairs=np.flatnonzero(known),
+                estimated_rows=agent_model.P[np.flatnonzero(known)].toarray(),
             )
         )
         planning += time.perf_counter() - began_plan

@@ -25,6 +25,7 @@ from theory.bounds import clopper_pearson
 from theory.examples import combination_lock, distant_reward_chain, river_swim
 from theory.exploration import l1_deviation_bound, simulation_lemma
 from theory.mdp import FiniteMDP
+from theory.numerics import UNIT_ROUNDOFF
 
 LEVEL = 1e-3
 
@@ -229,9 +230,14 @@ def rmax_optimism_margin(instance):
     :math:`R_{max}/(1-\gamma) \ge Q^*`); (b) the agent's model :math:`\hat M`, whose known pairs
     are estimated from ``m`` samples, is optimistic up to the simulation lemma's slack,
     :math:`V^*_{\hat M} \ge V^* - \gamma\varepsilon_P\,\mathrm{span}(V^*_{\tilde M})/(2(1-\gamma))`
-    (``solvers.exploration``). Tolerance: the certified bounds of the plans' solves and of
-    :math:`V^*`. Margin: the smaller over the plans of :math:`1 - \text{deficit}/\text{tol}`
-    for each part."""
+    (``solvers.exploration``), with :math:`\varepsilon_P` computed here from the rows the
+    plan was made with (``RMaxPlan.estimated_rows``); (c) those rows are distributions (sums
+    within :math:`2Su` of 1, no negative entry) and the plan's reported ``epsilon_P`` equals
+    the one computed here within :math:`4Su` (two sums of :math:`S` terms). An earlier version
+    took :math:`\varepsilon_P` from the plan: an error of normalisation in it widened the
+    slack and held. Tolerance: the certified bounds of the plans' solves and of :math:`V^*`.
+    Margin: the smaller over the plans of :math:`1 - \text{deficit}/\text{tol}` for each
+    part."""
     mdp = instance["mdp"]
     trace = r_max(
         mdp,
@@ -243,17 +249,30 @@ def rmax_optimism_margin(instance):
     )
     exact = optimal_solution(mdp)
     worst_exact, worst_estimated = 0.0, 0.0
+    worst_rows, worst_reported = 0.0, 0.0
     tol = 0.0
+    S, true_P, u = mdp.n_states, mdp.P.toarray(), UNIT_ROUNDOFF
     for plan in trace.plans:
         plan_tol = plan.error_bound + exact.value_error_bound
-        slack = mdp.gamma * plan.epsilon_P * plan.span / (2 * (1 - mdp.gamma))
+        rows = plan.estimated_rows
+        # the slack from the rows the plan was made with, not from the solver's epsilon_P
+        absorbing = np.abs(rows[:, S:]).sum(axis=1)
+        errors = np.abs(rows[:, :S] - true_P[plan.known_pairs]).sum(axis=1) + absorbing
+        epsilon_P = float(errors.max(initial=0.0))
+        row_sum_error = np.abs(rows.sum(axis=1) - 1.0).max(initial=0.0)
+        worst_rows = max(worst_rows, max(row_sum_error, -rows.min(initial=0.0)) / (2 * S * u))
+        worst_reported = max(worst_reported, abs(plan.epsilon_P - epsilon_P) / (4 * S * u))
+        slack = mdp.gamma * epsilon_P * plan.span / (2 * (1 - mdp.gamma))
         exact_deficit = max(0.0, float((exact.V - plan.V_true_known).max()))
         estimated_deficit = max(0.0, float((exact.V - plan.V).max()) - slack)
         worst_exact = max(worst_exact, exact_deficit / plan_tol)
         worst_estimated = max(worst_estimated, estimated_deficit / plan_tol)
         tol = max(tol, plan_tol)
     margin, parts = margin_parts(
-        true_known_pairs=1.0 - worst_exact, estimated_known_pairs=1.0 - worst_estimated
+        true_known_pairs=1.0 - worst_exact,
+        estimated_known_pairs=1.0 - worst_estimated,
+        rows_are_distributions=1.0 - worst_rows,
+        reported_epsilon_P=1.0 - worst_reported,
     )
     return Outcome(
         margin=margin,

@@ -581,6 +581,30 @@ def _stein_conditioning(lqr, K):
     return float(1 / np.linalg.svd(operator, compute_uv=False).min())
 
 
+def _average_kl_gap(lqr, K, D):
+    r"""The library's average KL between the policies of ``K`` and ``K + D``
+    (:meth:`theory.lqr.LQR.average_kl`, which sets every step's length) against its definition
+    computed here: :math:`\mathrm{KL}(N(-Kx, \sigma^2I)\,\|\,N(-(K+D)x, \sigma^2I)) =
+    \lvert Dx\rvert^2/(2\sigma^2)`, averaged under the normalized discounted state
+    distribution, :math:`(1-\gamma)\operatorname{tr}(DSD^\top)/(2\sigma^2)` with
+    :math:`S = \sum_t\gamma^t E[x_tx_t^\top]` solved from its Kronecker form
+    :math:`(I - \gamma A_K\otimes A_K)\operatorname{vec}S = \operatorname{vec}(\Sigma_0 +
+    \gamma N/(1-\gamma))` (not the library's Stein solver). Tolerance: both solves' errors,
+    :math:`100n^2u\,\kappa(1 + \gamma\lVert A_K\rVert^2)` relative to :math:`\lVert S
+    \rVert_2` as in the cost-difference part, carried by :math:`\lvert\operatorname{tr}(DED^\top)
+    \rvert \le \lVert D\rVert_F^2\lVert E\rVert_2`. A margin within it."""
+    n, g = lqr.n_states, lqr.gamma
+    closed = lqr.A - lqr.B @ K
+    source = lqr.initial_covariance + g / (1 - g) * lqr.step_noise()
+    S = np.linalg.solve(np.eye(n * n) - g * np.kron(closed, closed), source.reshape(-1))
+    S = S.reshape(n, n)
+    reference = (1 - g) * float(np.trace(D @ S @ D.T)) / (2 * lqr.sigma**2)
+    stein = 100 * n**2 * UNIT_ROUNDOFF * _stein_conditioning(lqr, K)
+    stein *= 1 + g * np.linalg.norm(closed, 2) ** 2
+    scale = (1 - g) * float(np.sum(D**2)) * np.linalg.norm(S, 2) / (2 * lqr.sigma**2)
+    return within(abs(lqr.average_kl(K, D) - reference), 2 * stein * scale)
+
+
 def _steepest_ratio(lqr, K, next_K, kl):
     r"""How close the step from ``K`` to ``next_K`` comes to the steepest first-order decrease
     at its KL, and the tolerance of that ratio.
@@ -653,7 +677,11 @@ def lqr_margin(instance):
     trials held. Vanilla descent from the same start is run and its iteration count reported:
     fewer natural iterations is *not* asserted, because it is false on some instances (2 of 60
     random systems in the first measurement took 1-3 more natural steps, with halvings near
-    the optimum); the median ratio is in the claim's table.
+    the optimum); the median ratio is in the claim's table. (iv) The KL that sets each step's
+    length, :meth:`theory.lqr.LQR.average_kl`, against its definition
+    (:func:`_average_kl_gap`): the cosine of (iii) is scale-free, so a KL off by a constant
+    factor (a :math:`1 + \gamma` for :math:`1 - \gamma`) changes every step's length and no
+    other part.
     """
     from solvers.policy_gradient import lqr_descent
 
@@ -693,6 +721,7 @@ def lqr_margin(instance):
         steepest.append(within(max(1.0 - ratio, 0.0), tolerance))
         cosines.append(ratio)
     parts["steepest_first_order"] = min(steepest) if steepest else 1.0
+    parts["average_kl"] = _average_kl_gap(lqr, K0, lqr.evaluate(K0).gradient)
     margin, parts = margin_parts(**parts)
     return Outcome(
         margin=margin,

@@ -1,7 +1,8 @@
 """Teeth of the exploration claims: a simulation lemma whose exact form evaluates the
 transition term at V instead of V', whose bound forgets the horizon factor 1/(1 - gamma), or
 whose transition term drops its discount, its half or takes the span as a sum,
-an L1 concentration radius whose exponent is read as 2 n eps^2, R-max routing its unknown
+an L1 concentration radius whose exponent is read as 2 n eps^2, R-max's epsilon_P normalised
+over the wrong axis, R-max routing its unknown
 pairs to a pessimistic value, and E3 with an escape probability that looks one step ahead, its
 escape test reversed, or wandering that repeats the most tried action."""
 
@@ -72,6 +73,19 @@ def test_l1_radius_with_the_exponent_read_as_two_n_epsilon_squared(monkeypatch, 
 
     monkeypatch.setattr(exploration_claims, "l1_deviation_bound", radius)
     caught("empirical-model-concentration")
+
+
+def test_r_max_epsilon_p_normalised_over_the_wrong_axis(monkeypatch, caught, rewritten):
+    """The empirical rows divided by column sums: a larger epsilon_P, which only widened the
+    slack while the claim read it from the plan."""
+    l1_error = rewritten(
+        solvers.exploration,
+        "_l1_error",
+        "sum(axis=1, keepdims=True)",
+        "sum(axis=0, keepdims=True)",
+    )
+    monkeypatch.setattr(solvers.exploration, "_l1_error", l1_error)
+    caught("rmax-optimism")
 
 
 def test_r_max_routing_unknown_pairs_to_the_smallest_reward(monkeypatch, caught):

@@ -1,7 +1,8 @@
 """Teeth of the policy-gradient claims, each test naming its planted bug: among them a Fisher
 matrix without the occupancy weights, a "natural" step that is the vanilla gradient, a plateau
-ascent whose natural direction keeps the occupancy, PoWER keeping its worst rollouts, and a
-movement primitive whose forcing term is scaled by g + y0."""
+ascent whose natural direction keeps the occupancy, PoWER keeping its worst rollouts, an LQR
+average KL with 1 + gamma for 1 - gamma, and a movement primitive whose forcing term is scaled
+by g + y0."""
 
 import numpy as np
 
@@ -241,6 +242,16 @@ def test_power_averages_every_rollout(monkeypatch, caught, rewritten):
     whose returns are all alike, so the mean barely leaves the average of its own noise."""
     _patched_power(monkeypatch, rewritten, "best = order[:n_best]", "best = order")
     caught("power-improves-return")
+
+
+def test_lqr_average_kl_with_one_plus_gamma(monkeypatch, caught, rewritten):
+    """The normalized discounted distribution's factor 1 - gamma written 1 + gamma: every
+    step's length changes, the scale-free cosine does not."""
+    import theory.lqr
+
+    average_kl = rewritten(theory.lqr, "LQR.average_kl", "(1 - self.gamma)", "(1 + self.gamma)")
+    monkeypatch.setattr(theory.lqr.LQR, "average_kl", average_kl)
+    caught("natural-gradient-lqr")
 
 
 def test_movement_primitive_forcing_scaled_by_goal_plus_start(monkeypatch, caught, rewritten):
