@@ -497,6 +497,7 @@ INTRA_CHECKPOINTS = (16, 4, 1)  # the errors are read after E/16, E/4 and E epis
 # steps n^-0.7: fluctuations of size sqrt(alpha_n) = n^-0.35, over 4 times the visits (the
 # decision reads E/4 and E: a learner with a biased target has stalled by E/4)
 INTRA_ASYMPTOTIC_RATIO = 4**-0.35
+INTRA_VI_TOL = 1e-10  # the accuracy asked of intra-option value iteration
 
 
 def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
@@ -558,9 +559,13 @@ def intra_option_margin(instance):
     (a) Exact: the fixed point of the intra-option Bellman operator (the learner's expected
     update, ``solvers.options.intra_option_value_iteration``) equals the SMDP option values
     :math:`r^o_s + \sum_{s'}p^o_{ss'}V^*_H(s')` from the exact option models, on every
-    initiation pair. Tolerance: both certified bounds (:math:`\sum_{s'}p^o_{ss'} \le \gamma`
-    carries the SMDP bound at most once) plus the round-off of the models' direct solves,
-    :math:`10Su\max(1, |Q|)/(1-\gamma)`.
+    initiation pair. Tolerance: the SMDP solve's certified bound (:math:`\sum_{s'}p^o_{ss'}
+    \le \gamma` carries it at most once), the intra-option solve's *promise* (its ``tol``,
+    ``INTRA_VI_TOL``, plus the round-off :math:`10Su\max(1, |Q|)/(1-\gamma)` of a backup,
+    not the bound it reports), plus the round-off of the models' direct solves, the same
+    :math:`10Su\max(1, |Q|)/(1-\gamma)`; and the bound the intra-option solve reports must
+    be within its promise (an inflated certificate, a round-off term without its :math:`u`,
+    once widened this tolerance and held).
 
     (b) Learning approaches it: with :math:`e` the root-mean-square error over the initiation
     pairs after :math:`E/4` and :math:`E` episodes (and :math:`E/16`, reported), the median
@@ -591,7 +596,7 @@ def intra_option_margin(instance):
     smdp = smdp_value_iteration(mdp, H)
     exact = option_values(mdp, H, smdp.V)
     startable = ~np.isnan(exact)
-    intra = intra_option_value_iteration(mdp, H)
+    intra = intra_option_value_iteration(mdp, H, tol=INTRA_VI_TOL)
     gap = float(np.abs(intra.Q[startable] - exact[startable]).max())
     terminal = np.zeros(mdp.n_states, dtype=bool)
     terminal[domain.goal] = True
@@ -601,15 +606,11 @@ def intra_option_margin(instance):
     )
     expected_gap = float(np.abs(expected[startable] - exact[startable]).max())
     S = mdp.n_states
-    tol = (
-        intra.value_error_bound
-        + smdp.value_error_bound
-        + 10
-        * S
-        * np.finfo(float).eps
-        * max(1.0, float(np.abs(exact[startable]).max()))
-        / (1 - mdp.gamma)
-    )
+    roundoff = 10 * S * np.finfo(float).eps * scale / (1 - mdp.gamma)
+    # the intra-option solve's promise, not its own certificate: a tolerance read from the
+    # answer under test would widen with any error it reports
+    promise = INTRA_VI_TOL + roundoff
+    tol = promise + smdp.value_error_bound + roundoff
     E = instance["episodes"]
     checkpoints = [E // c for c in INTRA_CHECKPOINTS]
     errors = []
@@ -635,6 +636,7 @@ def intra_option_margin(instance):
     expected_tol = tol + mdp.gamma * change / (1 - mdp.gamma)
     margin, parts = margin_parts(
         fixed_point=within(gap, tol),
+        certificate_within_promise=within(intra.value_error_bound, promise),
         learners_target=within(expected_gap, expected_tol),
         toward_zero=learning,
     )

@@ -1154,9 +1154,12 @@ LR_GRID = tuple((variance, step) for variance in (400.0, 4000.0) for step in (10
 CHECKPOINTS = np.arange(0, POWER_ROLLOUTS + 1, 10)
 
 
+POWER_PARTS = 6  # the statistical statements of power_margin, sharing a trial's level
+
+
 def sample_power(rng, alpha=POWER_LEVEL / 10):
     """``POWER_SEEDS`` independent seeds for each method's runs, and the trial's level."""
-    seeds = runs_for_level(POWER_SEEDS, alpha / 4)
+    seeds = runs_for_level(POWER_SEEDS, alpha / POWER_PARTS)
     return {"seeds": rng.integers(2**63, size=(seeds, 3)).tolist(), "alpha": alpha}
 
 
@@ -1222,15 +1225,18 @@ def power_margin(instance):
     likelihood-ratio search (:mod:`solvers.policy_search`) — Kober & Peters 2011's qualitative
     claim, on this surrogate.
 
-    Over the ``POWER_SEEDS`` seeds of the trial (at least as many as the level needs), four
+    Over the ``POWER_SEEDS`` seeds of the trial (at least as many as the level needs), six
     statements about medians, each refuted (``docs/statistics.md``) when the upper end of a
     distribution-free one-sided confidence bound (order statistics,
-    :func:`theory.bounds.median_upper_bound`) at a quarter of the trial's level (the claim's
-    level split over trials, then over the four) is below 0: (i) the return of PoWER's final
+    :func:`theory.bounds.median_upper_bound`) at a sixth of the trial's level (the claim's
+    level split over trials, then over the six) is below 0: (i) the return of PoWER's final
     weights is at least the start's, :math:`R(\theta_{1000}) - R(\theta_0) \ge 0`; (ii) its
     trend rises: the mean return of its weights over the last 100 rollouts is at least the
     mean over the first 100; (iii) paired by seed, :math:`R^{PoWER}_{1000} - R^{FD}_{1000}
-    \ge 0`; (iv) the same against the likelihood ratio. A PoWER whose update ignores the
+    \ge 0`; (iv) the same against the likelihood ratio; (vii, viii) each competitor at its
+    chosen setting raises the return from the start (a comparison with a competitor that
+    descends, its step's sign slipped, would say nothing; measured, both rise from 0.883 to
+    about 0.95 on every thorough trial). A PoWER whose update ignores the
     returns (averaging every rollout, or keeping the worst) ends below the competitors, which
     (iii) and (iv) refute (the teeth tests). Each competitor runs with the best setting of
     its grid (``FD_GRID``: perturbations per gradient and normalized step; ``LR_GRID``: search
@@ -1251,7 +1257,7 @@ def power_margin(instance):
     from theory.movement_primitive import MovementPrimitive
 
     primitive = MovementPrimitive()
-    alpha = instance["alpha"] / 4
+    alpha = instance["alpha"] / POWER_PARTS
     seeds = instance["seeds"]
     runs = [power(primitive, np.random.default_rng(s[0]), rollouts=POWER_ROLLOUTS) for s in seeds]
     final = np.array([r.returns[-1] for r in runs])
@@ -1287,6 +1293,8 @@ def power_margin(instance):
         ("trend_rises", late - early),
         ("beats_finite_differences", final - fd_final),
         ("beats_likelihood_ratio", final - lr_final),
+        ("finite_differences_rises", fd_final - np.array([r.returns[0] for r in fd_runs])),
+        ("likelihood_ratio_rises", lr_final - np.array([r.returns[0] for r in lr_runs])),
     ):
         bounds[name], parts[name] = _median_upper_bound(differences, alpha)
     theta = runs[0].weights

@@ -303,6 +303,28 @@ def _reference_fixed_point(P, r, gamma, lam, Phi, d):
     return J, (float(np.sqrt(d @ residual**2)) + rounding) / (1 - kappa)
 
 
+def _projected_residual(P, r, gamma, lam, Phi, d, theta, G):
+    r""":math:`\max\lvert\Phi^\top D(T^{(\lambda)}\Phi\theta - \Phi\theta)\rvert`, the
+    residual of the projected equation at ``theta``, with :math:`T^{(\lambda)}J = c + LJ` formed
+    densely as in :func:`_reference_fixed_point`; and the tolerance of comparing it with the
+    library's: each of the two evaluations of :math:`T^{(\lambda)}\Phi\theta - \Phi\theta`
+    errs by at most the operator's relative round-off :math:`\epsilon_{op}`
+    (:func:`_operator_roundoff`) times the size of what it adds,
+    :math:`\lVert c\rVert_\infty + 2\lVert\Phi\theta\rVert_\infty`, and
+    :math:`\Phi^\top D` scales that by at most :math:`\max\lvert\Phi\rvert` (:math:`\sum d =
+    1`): :math:`2\max\lvert\Phi\rvert\,\epsilon_{op}(\lVert c\rVert_\infty +
+    2\lVert\Phi\theta\rVert_\infty)`."""
+    S, K = Phi.shape
+    resolvent = np.eye(S) - gamma * lam * P
+    c = np.linalg.solve(resolvent, r)
+    L = gamma * (1 - lam) * np.linalg.solve(resolvent, P)
+    v = Phi @ theta
+    residual = float(np.abs(Phi.T @ (d * (c + L @ v - v))).max())
+    size = float(np.abs(c).max()) + 2 * float(np.abs(v).max())
+    tolerance = 2 * float(np.abs(Phi).max()) * _operator_roundoff(S, K, gamma, lam, G) * size
+    return residual, tolerance
+
+
 def fixed_point_bound_margin(instance):
     r""":math:`\lVert\Phi\theta^* - V^\pi\rVert_D \le \frac{1-\lambda\gamma}{1-\gamma}\lVert
     \Pi_D V^\pi - V^\pi\rVert_D` for the TD(λ) fixed point :math:`\theta^*` (derivation in
@@ -323,12 +345,14 @@ def fixed_point_bound_margin(instance):
     the value scale. Neither tolerance reads the answer under test: an earlier version let its
     residual in the projected equation widen the slack, and a fixed point returned as
     :math:`0.9\theta^*`, :math:`0.5\theta^*` or 0 with its own residual then held on every
-    trial. Refuted only beyond doubt (``_bound_margin`` of the ALP claims)."""
+    trial. (iii) ``reported_residual``: the residual the library reports with its answer, a
+    certificate, against the one recomputed here (:func:`_projected_residual`). Refuted only
+    beyond doubt (``_bound_margin`` of the ALP claims)."""
     mdp, pi, Phi, lam = instance["mdp"], instance["pi"], instance["Phi"], instance["lam"]
     P, r = _policy_chain(instance)
     d = stationary_distribution(P).d
     gamma = mdp.gamma
-    theta, _ = projected_bellman_fixed_point(P, r, gamma, lam, Phi, d)
+    theta, reported_residual = projected_bellman_fixed_point(P, r, gamma, lam, Phi, d)
     evaluation = mdp.evaluate(pi, full_output=True)
     V, b = evaluation.V, evaluation.error_bound
     J, reference_error = _reference_fixed_point(P, r, gamma, lam, Phi, d)
@@ -344,9 +368,11 @@ def fixed_point_bound_margin(instance):
     G = Phi.T @ (d[:, None] * Phi)
     solve_error = np.linalg.cond(A) * _operator_roundoff(*Phi.shape, gamma, lam, G) * scale
     fixed_point_error = float(np.sqrt(d @ (Phi @ theta - J) ** 2))
+    residual, residual_tol = _projected_residual(P, r, gamma, lam, Phi, d, theta, G)
     margin, parts = margin_parts(
         statement=((rhs + rhs_slack) - (lhs - lhs_slack)) / scale,
         fixed_point=within(fixed_point_error, reference_error + solve_error),
+        reported_residual=within(abs(reported_residual - residual), residual_tol),
     )
     return Outcome(
         margin=margin,

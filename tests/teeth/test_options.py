@@ -1,7 +1,8 @@
 """Teeth of the options claims: an option model whose stopping distribution forgets the
 discount, hallway options that stop after one step, option learners whose options stop after
-every step or whose intra-option target forgets the termination or the discount, and an
-intra-option operator that switches to options that may not start."""
+every step or whose intra-option target forgets the termination or the discount, an
+intra-option operator that switches to options that may not start, and an intra-option
+solve whose certificate has lost its unit round-off."""
 
 import dataclasses
 
@@ -89,4 +90,17 @@ def test_intra_option_operator_switching_to_options_that_may_not_start(monkeypat
         return original(Q, np.ones_like(startable))
 
     monkeypatch.setattr(solvers.options, "_best_startable", best_startable)
+    caught("intra-option-learning-converges")
+
+
+def test_intra_option_certificate_without_the_unit_roundoff(monkeypatch, caught, rewritten):
+    """The round-off term of the intra-option solve's bound without its u: a certificate of
+    about the values' size, which once widened the exact part's tolerance and held."""
+    solve = rewritten(
+        solvers.options,
+        "intra_option_value_iteration",
+        "roundoff = (width + 4) * u * float",
+        "roundoff = (width + 4) * float",
+    )
+    monkeypatch.setattr(options_claims, "intra_option_value_iteration", solve)
     caught("intra-option-learning-converges")

@@ -1,8 +1,8 @@
 """Teeth of the policy-gradient claims, each test naming its planted bug: among them a Fisher
 matrix without the occupancy weights, a "natural" step that is the vanilla gradient, a plateau
-ascent whose natural direction keeps the occupancy, PoWER keeping its worst rollouts, an LQR
-average KL with 1 + gamma for 1 - gamma, and a movement primitive whose forcing term is scaled
-by g + y0."""
+ascent whose natural direction keeps the occupancy, PoWER keeping its worst rollouts or racing
+competitors that descend, an LQR average KL with 1 + gamma for 1 - gamma, and a movement
+primitive whose forcing term is scaled by g + y0."""
 
 import numpy as np
 
@@ -241,6 +241,16 @@ def test_power_averages_every_rollout(monkeypatch, caught, rewritten):
     """The selection of the best rollouts dropped: the update averages every rollout so far,
     whose returns are all alike, so the mean barely leaves the average of its own noise."""
     _patched_power(monkeypatch, rewritten, "best = order[:n_best]", "best = order")
+    caught("power-improves-return")
+
+
+def test_competitors_that_descend(monkeypatch, caught, rewritten):
+    """Finite differences and the likelihood ratio stepping against their gradient: PoWER
+    beats them by more, so only the parts that ask each competitor to rise see it."""
+    import solvers.policy_search as search
+
+    ascent = rewritten(search, "_normalized_ascent", "theta + step * g", "theta - step * g")
+    monkeypatch.setattr(search, "_normalized_ascent", ascent)
     caught("power-improves-return")
 
 

@@ -1,5 +1,6 @@
 """Teeth of the linear-TD claims: a policy matrix that forgets the policy's weights, uniform
-weights in place of the stationary distribution, the TD(0) fixed point whatever λ, LSTD that
+weights in place of the stationary distribution, the TD(0) fixed point whatever λ or with its
+residual's sign slipped, LSTD that
 pairs each state with itself, expected TD(0) with the sign of A flipped, LSTDQ that
 evaluates the "always left" continuation whatever the policy, and recursive LSTD whose
 Sherman-Morrison step drops the 1 of its denominator or updates by z z' instead of z v', and
@@ -67,6 +68,21 @@ def test_fixed_point_shrunk_with_its_own_residual(monkeypatch, caught, shrink):
         wrong = shrink * theta
         return wrong, float(np.abs(A @ wrong - b).max())
 
+    monkeypatch.setattr(td_claims, "projected_bellman_fixed_point", fixed_point)
+    caught("td-fixed-point-bound")
+
+
+def test_fixed_point_residual_with_the_sign_slipped(monkeypatch, caught, rewritten):
+    """The certificate the library returns with its fixed point, Phi' D (T v + v) for
+    Phi' D (T v - v): the answer is right, its residual is not."""
+    import theory.td
+
+    fixed_point = rewritten(
+        theory.td,
+        "projected_bellman_fixed_point",
+        "(T(Phi @ theta) - Phi @ theta)",
+        "(T(Phi @ theta) + Phi @ theta)",
+    )
     monkeypatch.setattr(td_claims, "projected_bellman_fixed_point", fixed_point)
     caught("td-fixed-point-bound")
 
