@@ -423,7 +423,8 @@ def cmd_hunt(args):
     todo = [s for s in sites if s["id"] not in done]
 
     def claims_for(site):
-        found = coverage_map.get((site["file"], site["line"]), [])
+        # a mutant may name its claims (one carried over to an edited file, whose lines moved)
+        found = site.get("claims") or coverage_map.get((site["file"], site["line"]), [])
         if found == ["*"]:
             return every
         # the cheapest claims first, so that a caught mutant costs little
