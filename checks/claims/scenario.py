@@ -632,7 +632,36 @@ def sample_bound_arguments(rng):
         "alpha": float(rng.choice([0.2, 0.05, 1e-3])),
         "median_n": int(rng.integers(9, 80)),
         "median_alpha": float(10 ** rng.uniform(-5, -1)),
+        # a return's parts: step rewards, the final step's (none: it pays like any other)
+        "step_rewards": rng.uniform(-2, 2, size=int(rng.integers(1, 5))).tolist(),
+        "final_rewards": rng.uniform(-3, 3, size=int(rng.integers(0, 4))).tolist(),
+        "gamma": float(rng.choice([0.0, 0.5, 0.9, 0.99])),
     }
+
+
+def _extreme_returns(step_rewards, final_rewards, gamma):
+    r"""The infimum and supremum of :math:`\sum_{t<\tau}\gamma^tr_t` over every length
+    :math:`\tau \ge 1`, the steps' rewards among ``step_rewards`` and the last one's among
+    ``final_rewards`` (among ``step_rewards`` when that is empty), by value iteration on the
+    stop-or-continue process: :math:`V = \operatorname{opt}(\text{stop now}, r + \gamma V)`,
+    with stopping worth a final reward, or (no final rewards) :math:`V = r + \gamma
+    \operatorname{opt}(0, V)`. A contraction by :math:`\gamma`, iterated to a change below
+    :math:`10^{-15}` of its scale; returns ``(inf, sup)``."""
+    extremes = []
+    for pick in (min, max):
+        r = pick(step_rewards)
+        value = 0.0
+        for _ in range(100_000):
+            if final_rewards:
+                new = pick(pick(final_rewards), r + gamma * value)
+            else:
+                new = r + gamma * pick(0.0, value)
+            done = abs(new - value) <= 1e-15 * max(1.0, abs(new))
+            value = new
+            if done:
+                break
+        extremes.append(value)
+    return extremes[0], extremes[1]
 
 
 def bounds_margin(instance):
@@ -651,7 +680,13 @@ def bounds_margin(instance):
     * ``median_confidence_interval`` takes the order statistics of rank :math:`k` and
       :math:`n-k+1`, :math:`k` the largest with :math:`2P(\mathrm{Bin}(n, 1/2) \le k-1) \le
       \alpha`, and ``order_statistic_draws`` is the smallest :math:`n` with :math:`2^{-n} \le
-      \alpha`.
+      \alpha`; ``median_lower_bound`` and ``median_upper_bound`` at level :math:`\alpha` take
+      the ranks :math:`k` and :math:`n-k+1`, :math:`k` the largest with :math:`P(\mathrm{Bin}(n,
+      1/2) \le k-1) \le \alpha`;
+    * ``calafiore_campi_tail(N, d, eps)`` :math:`= \min(1, d/((N+1)\varepsilon))`;
+    * ``discounted_return_range`` contains the infimum and supremum of the returns of every
+      length, computed by value iteration (:func:`_extreme_returns`), within :math:`10^{-12}`
+      of their scale over :math:`1 - \gamma` (the iteration's stopping rule and round-off).
 
     Tolerances: the tails and sizes are compared in relative terms within :math:`10^{-9}` (the
     regularized incomplete beta function of :func:`scipy.special.bdtr` is accurate to about
@@ -661,10 +696,14 @@ def bounds_margin(instance):
     identity; the parts are reported)."""
     from theory.bounds import (
         calafiore_campi_sample_size,
+        calafiore_campi_tail,
         campi_garatti_sample_size,
         campi_garatti_tail,
         clopper_pearson,
+        discounted_return_range,
         median_confidence_interval,
+        median_lower_bound,
+        median_upper_bound,
         order_statistic_draws,
     )
 
@@ -700,6 +739,20 @@ def bounds_margin(instance):
         parts["median_interval"] = median_confidence_interval(np.arange(1.0, m + 1), a) == expected
     draws = order_statistic_draws(a)
     parts["order_statistic_draws"] = 0.5**draws <= a < 0.5 ** (draws - 1)
+    one_sided = a / 2
+    ranks = [j for j in range(1, (m + 1) // 2 + 1) if _binomial_cdf(j - 1, m, 0.5) <= one_sided]
+    if ranks:
+        x = np.arange(1.0, m + 1)
+        parts["median_lower_bound"] = median_lower_bound(x, one_sided) == float(max(ranks))
+        parts["median_upper_bound"] = median_upper_bound(x, one_sided) == float(m - max(ranks) + 1)
+    parts["calafiore_campi_tail"] = math.isclose(
+        calafiore_campi_tail(N, d, eps), min(1.0, d / ((N + 1) * eps)), rel_tol=1e-12
+    )
+    step, final, gamma = instance["step_rewards"], instance["final_rewards"], instance["gamma"]
+    lo, hi = discounted_return_range(step, gamma, final)
+    inf, sup = _extreme_returns(step, final, gamma)
+    slack = 1e-12 * max(1.0, abs(inf), abs(sup)) / (1 - gamma)
+    parts["discounted_return_range"] = lo <= inf + slack and sup - slack <= hi
     failed = sorted(name for name, ok in parts.items() if not ok)
     return Outcome(
         margin=-1.0 if failed else 1.0,

@@ -1,5 +1,6 @@
 """Teeth of the scenario claims: halved violation probabilities, the binomial tail summed one
-term too far, and the Calafiore-Campi sample size without its confidence parameter."""
+term too far, the Calafiore-Campi sample size without its confidence parameter or its tail
+without the + 1, and a discounted return range too narrow."""
 
 import math
 
@@ -52,6 +53,32 @@ def test_campi_garatti_tail_summing_one_term_too_many(monkeypatch, caught):
     caught("bound-formulas-match-exact-computation")
 
 
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("c = min(float(final.min()), 0.0)", "c = max(float(final.min()), 0.0)"),
+        ("b / (1 - gamma) + d", "b / (1 + gamma) + d"),
+    ],
+    ids=["final-reward-floor-at-zero", "one-plus-gamma"],
+)
+def test_discounted_return_range_too_narrow(monkeypatch, caught, rewritten, old, new):
+    """A return range that misses some returns: a Hoeffding interval built on it is too
+    short (the option-model claim once failed on a true theorem for that reason)."""
+    import theory.bounds
+
+    planted = rewritten(theory.bounds, "discounted_return_range", old, new)
+    monkeypatch.setattr(theory.bounds, "discounted_return_range", planted)
+    caught("bound-formulas-match-exact-computation")
+
+
+def test_calafiore_campi_tail_without_the_plus_one(monkeypatch, caught, rewritten):
+    import theory.bounds
+
+    planted = rewritten(theory.bounds, "calafiore_campi_tail", "(N + 1)", "N")
+    monkeypatch.setattr(theory.bounds, "calafiore_campi_tail", planted)
+    caught("bound-formulas-match-exact-computation")
+
+
 def test_clopper_pearson_with_each_side_at_the_full_level(monkeypatch, caught):
     """The beta quantiles at alpha and 1 - alpha instead of alpha/2 and 1 - alpha/2."""
     import theory.bounds
@@ -76,4 +103,14 @@ def test_median_interval_one_rank_too_far_out(monkeypatch, caught):
         return float(x[max(i - 1, 0)]), float(x[min(j + 1, x.size - 1)])
 
     monkeypatch.setattr(theory.bounds, "median_confidence_interval", wider)
+    caught("bound-formulas-match-exact-computation")
+
+
+def test_one_sided_median_bound_at_half_its_level(monkeypatch, caught, rewritten):
+    """The lower bound from the two-sided interval at alpha instead of 2 alpha: a rank too
+    low, a bound at half the level it states."""
+    import theory.bounds
+
+    planted = rewritten(theory.bounds, "median_lower_bound", "(x, 2 * alpha)", "(x, alpha)")
+    monkeypatch.setattr(theory.bounds, "median_lower_bound", planted)
     caught("bound-formulas-match-exact-computation")
