@@ -148,7 +148,10 @@ def non_potential_margin(instance):
     the optimal policy: looping earns :math:`1/(1-\gamma^2)`, more than the goal's reward.
     Statement tested: "the optimal action sets of :math:`M` and :math:`M + F` coincide" (the
     same policies are optimal); margin +1 if they do, minus the fraction of states where they
-    differ otherwise."""
+    differ otherwise. A counterexample must drop the hypothesis it is about: a trial whose
+    shaping :func:`theory.shaping.is_potential_based` finds potential-based is no
+    counterexample, margin +1 (a test of potential-basedness that said yes to this shaping
+    once passed unnoticed, the verdict only reported)."""
     mdp = _corridor(instance["n"], instance["goal_reward"], instance["gamma"])
     goal = instance["n"] - 1
 
@@ -164,7 +167,7 @@ def non_potential_margin(instance):
     differ[goal] = False
     frac = float(differ.mean())
     return Outcome(
-        margin=1.0 if frac == 0 else -frac,
+        margin=1.0 if frac == 0 or potential else -frac,
         quantities={
             "n": instance["n"],
             "gamma": mdp.gamma,

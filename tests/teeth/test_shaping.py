@@ -1,5 +1,6 @@
 """Teeth of the shaping claims: a shaping term without its discount, in the MDP transform and
-in the learners, and learners that ignore the shaping."""
+in the learners, learners that ignore the shaping, and a counterexample whose test of
+potential-basedness says yes."""
 
 import numpy as np
 import pytest
@@ -43,3 +44,21 @@ def test_learners_that_ignore_the_potential(monkeypatch, caught):
 
     monkeypatch.setattr(solvers.learning, "potential_term", potential_term)
     caught("ng-harada-russell-grid")
+
+
+def test_counterexample_whose_shaping_passes_for_potential_based(monkeypatch, rewritten):
+    """A test of potential-basedness with its comparison reversed says yes to "+1 for every
+    move closer": the counterexample no longer drops its hypothesis, and its trials stop
+    failing (the verdict was only reported before)."""
+    import checks.claims.shaping as shaping_claims
+    import theory.shaping
+    from checks.registry import get_claim
+    from checks.runner import run_trial, summarize
+
+    planted = rewritten(
+        theory.shaping, "is_potential_based", "return residual <= atol", "return residual >= atol"
+    )
+    monkeypatch.setattr(shaping_claims, "is_potential_based", planted)
+    claim = get_claim("non-potential-shaping-preserves-optimal-policies")
+    records = [run_trial(claim.id, 0, t, "quick") for t in range(claim.trials["quick"])]
+    assert summarize(claim, records)["verdict"] == "unexpected"
