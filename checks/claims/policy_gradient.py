@@ -1233,7 +1233,7 @@ def power_margin(instance):
     weights is at least the start's, :math:`R(\theta_{1000}) - R(\theta_0) \ge 0`; (ii) its
     trend rises: the mean return of its weights over the last 100 rollouts is at least the
     mean over the first 100; (iii) paired by seed, :math:`R^{PoWER}_{1000} - R^{FD}_{1000}
-    \ge 0`; (iv) the same against the likelihood ratio; (vii, viii) each competitor at its
+    \ge 0`; (iv) the same against the likelihood ratio; (v, vi) each competitor at its
     chosen setting raises the return from the start (a comparison with a competitor that
     descends, its step's sign slipped, would say nothing; measured, both rise from 0.883 to
     about 0.95 on every thorough trial). A PoWER whose update ignores the
@@ -1243,14 +1243,14 @@ def power_margin(instance):
     variance and normalized step) by its median over the same seeds — chosen in-sample, which
     favours the competitor. Margin of a part: the bound over the median's magnitude.
 
-    Cross-check (v): the return of PoWER's final weights by the linear response against direct
+    Cross-check (vii): the return of PoWER's final weights by the linear response against direct
     Euler integration, within :math:`10\,T u\,(1 + \lVert\theta\rVert_1)\,s`, :math:`s` the
     largest magnitude among the start's trajectory and the response columns: each of the
     :math:`n + 1` integrations behind the response and the direct one makes :math:`T` steps,
     each with a rounding of a few ulps of the quantities it adds, carried forward by a stable
     (contracting) recurrence; :math:`\exp(-\lvert\cdot\rvert)` is 1-Lipschitz. Cross-check
-    (vi): direct Euler integration against the affine state-space recursion, on a primitive with
-    a nonzero start (:func:`_euler_as_state_space_gap`): (v) compares two uses of the same
+    (viii): direct Euler integration against the affine state-space recursion, on a primitive with
+    a nonzero start (:func:`_euler_as_state_space_gap`): (vii) compares two uses of the same
     integrator, which share its bugs.
     """
     from solvers.policy_search import finite_difference_search, likelihood_ratio_search, power
@@ -1759,7 +1759,8 @@ CLAIMS = [
         "the likelihood ratio at equal rollouts",
         statement=r"\operatorname{median}(R^{PoWER}_{1000} - R_0) > 0,\ "
         r"\operatorname{median}(R^{PoWER}_{1000} - R^{FD}_{1000}) > 0,\ "
-        r"\operatorname{median}(R^{PoWER}_{1000} - R^{LR}_{1000}) > 0",
+        r"\operatorname{median}(R^{PoWER}_{1000} - R^{LR}_{1000}) > 0,\ "
+        r"\operatorname{median}(R^{FD,LR}_{1000} - R_0) > 0",
         source="Kober & Peters 2011 (PoWER; the qualitative comparison); the task: Kober's "
         "sample code's description; the primitive: Ijspeert et al. 2013",
         hypotheses="the one-dimensional DMP surrogate, 1000 rollouts per method, each "
@@ -1770,7 +1771,7 @@ CLAIMS = [
         trials=budgets(1, 3, 10),
         level=POWER_LEVEL,
         refutes="the upper confidence bound of a median difference (final - start, late - early, "
-        "PoWER - competitor) is below 0",
+        "PoWER - competitor, each competitor's final - start) is below 0",
         margin_units="smallest part: lower bound of the median difference / its median",
         report_columns=[
             ("PoWER", "power_median_final"),
