@@ -581,6 +581,15 @@ def _stein_conditioning(lqr, K):
     return float(1 / np.linalg.svd(operator, compute_uv=False).min())
 
 
+def _stein_error(lqr, K):
+    r""":math:`100n^2u\,\kappa(1 + \gamma\lVert A_K\rVert_2^2)`: the relative error of a
+    Schur-based Stein solve for the gain ``K`` (backward error :math:`u(|C| + \gamma|A_K|^2|X|)`,
+    amplified by :math:`\kappa`, :func:`_stein_conditioning`)."""
+    closed = lqr.A - lqr.B @ K
+    stein = 100 * lqr.n_states**2 * UNIT_ROUNDOFF * _stein_conditioning(lqr, K)
+    return stein * (1 + lqr.gamma * np.linalg.norm(closed, 2) ** 2)
+
+
 def _average_kl_gap(lqr, K, D):
     r"""The library's average KL between the policies of ``K`` and ``K + D``
     (:meth:`theory.lqr.LQR.average_kl`, which sets every step's length) against its definition
@@ -599,10 +608,8 @@ def _average_kl_gap(lqr, K, D):
     S = np.linalg.solve(np.eye(n * n) - g * np.kron(closed, closed), source.reshape(-1))
     S = S.reshape(n, n)
     reference = (1 - g) * float(np.trace(D @ S @ D.T)) / (2 * lqr.sigma**2)
-    stein = 100 * n**2 * UNIT_ROUNDOFF * _stein_conditioning(lqr, K)
-    stein *= 1 + g * np.linalg.norm(closed, 2) ** 2
     scale = (1 - g) * float(np.sum(D**2)) * np.linalg.norm(S, 2) / (2 * lqr.sigma**2)
-    return within(abs(lqr.average_kl(K, D) - reference), 2 * stein * scale)
+    return within(abs(lqr.average_kl(K, D) - reference), 2 * _stein_error(lqr, K) * scale)
 
 
 def _steepest_ratio(lqr, K, next_K, kl):
@@ -639,9 +646,7 @@ def _steepest_ratio(lqr, K, next_K, kl):
     ratio = achieved / (steepest / np.sqrt(c))
     n, m = lqr.n_states, lqr.n_controls
     cond = float(np.linalg.cond(Sigma))
-    closed = lqr.A - lqr.B @ K
-    stein = 100 * n**2 * UNIT_ROUNDOFF * _stein_conditioning(lqr, K)
-    stein *= 1 + lqr.gamma * np.linalg.norm(closed, 2) ** 2
+    stein = _stein_error(lqr, K)
     subtraction = (
         2 * UNIT_ROUNDOFF * (np.linalg.norm(K) + np.linalg.norm(next_K)) / np.linalg.norm(delta)
     )
