@@ -276,11 +276,19 @@ def infinity_contraction_margin(instance):
     )
 
 
-def _reference_fixed_point(P, r, gamma, lam, Phi, d):
+def _dense_lambda_operator(P, r, gamma, lam):
+    r"""``(c, L)`` with :math:`T^{(\lambda)}J = c + LJ`: :math:`c = (I - \gamma\lambda P)^{-1}r`
+    and :math:`L = \gamma(1-\lambda)(I - \gamma\lambda P)^{-1}P`, formed densely (not
+    through :mod:`theory.td`)."""
+    resolvent = np.eye(P.shape[0]) - gamma * lam * P
+    return np.linalg.solve(resolvent, r), gamma * (1 - lam) * np.linalg.solve(resolvent, P)
+
+
+def _reference_fixed_point(c, L, gamma, lam, Phi, d):
     r"""The TD(λ) fixed point computed without :mod:`theory.td`'s projected equation: the
     ``S``-dimensional system :math:`(I - \Pi_D L)J = \Pi_D c` of :math:`J = \Pi_D
-    T^{(\lambda)}J`, with :math:`L = \gamma(1-\lambda)(I - \gamma\lambda P)^{-1}P` and
-    :math:`c = (I - \gamma\lambda P)^{-1}r` formed densely, solved by a dense LU.
+    T^{(\lambda)}J`, with ``c`` and ``L`` of :func:`_dense_lambda_operator`, solved by a
+    dense LU.
 
     Returns ``(J, bound)`` with a proven bound on :math:`\lVert J - J^*\rVert_D`: since
     :math:`\Pi_D T^{(\lambda)}` is a :math:`\kappa`-contraction in the D-norm,
@@ -290,9 +298,6 @@ def _reference_fixed_point(P, r, gamma, lam, Phi, d):
     + \lVert J\rVert_\infty`, which dominates the D-norm of the error it makes)."""
     S, K = Phi.shape
     Pi = projection(Phi, d)
-    resolvent = np.eye(S) - gamma * lam * P
-    c = np.linalg.solve(resolvent, r)
-    L = gamma * (1 - lam) * np.linalg.solve(resolvent, P)
     J = np.linalg.solve(np.eye(S) - Pi @ L, Pi @ c)
     residual = J - Pi @ (c + L @ J)
     kappa = gamma * (1 - lam) / (1 - gamma * lam)
@@ -303,10 +308,10 @@ def _reference_fixed_point(P, r, gamma, lam, Phi, d):
     return J, (float(np.sqrt(d @ residual**2)) + rounding) / (1 - kappa)
 
 
-def _projected_residual(P, r, gamma, lam, Phi, d, theta, G):
+def _projected_residual(c, L, gamma, lam, Phi, d, theta, G):
     r""":math:`\max\lvert\Phi^\top D(T^{(\lambda)}\Phi\theta - \Phi\theta)\rvert`, the
-    residual of the projected equation at ``theta``, with :math:`T^{(\lambda)}J = c + LJ` formed
-    densely as in :func:`_reference_fixed_point`; and the tolerance of comparing it with the
+    residual of the projected equation at ``theta``, with :math:`T^{(\lambda)}J = c + LJ` from
+    :func:`_dense_lambda_operator`; and the tolerance of comparing it with the
     library's: each of the two evaluations of :math:`T^{(\lambda)}\Phi\theta - \Phi\theta`
     errs by at most the operator's relative round-off :math:`\epsilon_{op}`
     (:func:`_operator_roundoff`) times the size of what it adds,
@@ -315,9 +320,6 @@ def _projected_residual(P, r, gamma, lam, Phi, d, theta, G):
     1`): :math:`2\max\lvert\Phi\rvert\,\epsilon_{op}(\lVert c\rVert_\infty +
     2\lVert\Phi\theta\rVert_\infty)`."""
     S, K = Phi.shape
-    resolvent = np.eye(S) - gamma * lam * P
-    c = np.linalg.solve(resolvent, r)
-    L = gamma * (1 - lam) * np.linalg.solve(resolvent, P)
     v = Phi @ theta
     residual = float(np.abs(Phi.T @ (d * (c + L @ v - v))).max())
     size = float(np.abs(c).max()) + 2 * float(np.abs(v).max())
@@ -355,7 +357,8 @@ def fixed_point_bound_margin(instance):
     theta, reported_residual = projected_bellman_fixed_point(P, r, gamma, lam, Phi, d)
     evaluation = mdp.evaluate(pi, full_output=True)
     V, b = evaluation.V, evaluation.error_bound
-    J, reference_error = _reference_fixed_point(P, r, gamma, lam, Phi, d)
+    c, L = _dense_lambda_operator(P, r, gamma, lam)
+    J, reference_error = _reference_fixed_point(c, L, gamma, lam, Phi, d)
     factor = (1 - lam * gamma) / (1 - gamma)
     Pi = projection(Phi, d)
     lhs = float(np.sqrt(d @ (J - V) ** 2))
@@ -368,7 +371,7 @@ def fixed_point_bound_margin(instance):
     G = Phi.T @ (d[:, None] * Phi)
     solve_error = np.linalg.cond(A) * _operator_roundoff(*Phi.shape, gamma, lam, G) * scale
     fixed_point_error = float(np.sqrt(d @ (Phi @ theta - J) ** 2))
-    residual, residual_tol = _projected_residual(P, r, gamma, lam, Phi, d, theta, G)
+    residual, residual_tol = _projected_residual(c, L, gamma, lam, Phi, d, theta, G)
     margin, parts = margin_parts(
         statement=((rhs + rhs_slack) - (lhs - lhs_slack)) / scale,
         fixed_point=within(fixed_point_error, reference_error + solve_error),
