@@ -257,12 +257,17 @@ def mutation_sites(path, source=None):
     return sites
 
 
-def _compiles(path, site):
-    source = (ROOT / path).read_text().splitlines(keepends=True)
-    newline = "\n" if source[site["line"] - 1].endswith("\n") else ""
-    source[site["line"] - 1] = site["text"] + newline
+def _with_mutant(source, site):
+    """``source`` with the mutant's line in place of the original."""
+    lines = source.splitlines(keepends=True)
+    newline = "\n" if lines[site["line"] - 1].endswith("\n") else ""
+    lines[site["line"] - 1] = site["text"] + newline
+    return "".join(lines)
+
+
+def _compiles(source, site):
     try:
-        ast.parse("".join(source))
+        ast.parse(_with_mutant(source, site))
     except SyntaxError:
         return False
     return True
@@ -325,7 +330,8 @@ def cmd_generate(args):
     rng = np.random.default_rng(args.seed)
     out = []
     for path in args.files:
-        sites = [s for s in mutation_sites(path) if _compiles(path, s)]
+        source = (ROOT / path).read_text()
+        sites = [s for s in mutation_sites(path, source) if _compiles(source, s)]
         executed_functions = {
             s["function"] for s in sites if (path, s["line"]) in coverage_map and s["function"]
         }
@@ -358,10 +364,7 @@ def _scratch_copy(site):
             ROOT / package, where / package, ignore=shutil.ignore_patterns("__pycache__")
         )
     target = where / site["file"]
-    lines = target.read_text().splitlines(keepends=True)
-    newline = "\n" if lines[site["line"] - 1].endswith("\n") else ""
-    lines[site["line"] - 1] = site["text"] + newline
-    target.write_text("".join(lines))
+    target.write_text(_with_mutant(target.read_text(), site))
     return where
 
 
