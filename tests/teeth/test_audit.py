@@ -64,6 +64,80 @@ def test_value_contract_catches_the_unshifted_span_stop(caught, monkeypatch):
     caught("value-within-promise@theorem_check.vi")
 
 
+def test_value_contract_of_modified_policy_iteration_catches_the_unshifted_span_stop(
+    caught, monkeypatch
+):
+    import solvers.dp as dp
+
+    monkeypatch.setattr(dp, "stopped_value", lambda TV, lo, hi, gamma, stopping: TV)
+    caught("value-within-promise@theorem_check.mpi")
+
+
+@pytest.mark.parametrize(
+    ("name", "method"),
+    [("theorem_check.vi", "value_iteration"), ("theorem_check.mpi", "modified_policy_iteration")],
+)
+def test_policy_contract_catches_an_adapter_that_shifts_action_indices(
+    caught, monkeypatch, rewritten, name, method
+):
+    """The project's own adapter with the action indices shifted by one, as an adapter between
+    0- and 1-based libraries might. (Claim ids: "policy-within-promise@theorem_check.vi",
+    "policy-within-promise@theorem_check.mpi".)"""
+    import checks.audit.adapters as adapters
+
+    shifted = rewritten(
+        adapters, "_ours_dp", "policy=result.policy", "policy=(result.policy + 1) % mdp.n_actions"
+    )
+    monkeypatch.setitem(adapters.ADAPTERS[name], "call", shifted(method))
+    caught(f"policy-within-promise@{name}")
+
+
+def test_lp_value_contract_catches_rewards_discounted_twice(caught, monkeypatch, rewritten):
+    import solvers.bellman_lp as bellman_lp
+
+    monkeypatch.setattr(
+        bellman_lp,
+        "bellman_lp_program",
+        rewritten(bellman_lp, "bellman_lp_program", "b_ub=-r", "b_ub=-mdp.gamma * r"),
+    )
+    caught("value-within-promise@theorem_check.lp")
+
+
+def test_lp_policy_contract_catches_a_greedy_step_without_gamma(caught, monkeypatch, rewritten):
+    """The LP's policy read off its values by a greedy step that drops the discount."""
+    import solvers.bellman_lp as bellman_lp
+
+    monkeypatch.setattr(
+        bellman_lp,
+        "_result",
+        rewritten(
+            bellman_lp,
+            "_result",
+            "policy = mdp.greedy(V)",
+            "policy = (mdp.R + (mdp.P @ V).reshape(mdp.R.shape)).argmax(axis=1)",
+        ),
+    )
+    caught("policy-within-promise@theorem_check.lp")
+
+
+def test_learner_contract_catches_an_adapter_that_drops_the_steps(caught, monkeypatch, rewritten):
+    """The project's Q-learning adapter running a fixed number of episodes whatever ``steps``
+    it is given: the error cannot fall with experience it never gets."""
+    import checks.audit.adapters as adapters
+
+    monkeypatch.setitem(
+        adapters.ADAPTERS["theorem_check.q_learning"],
+        "call",
+        rewritten(
+            adapters,
+            "_ours_q_learning",
+            "episodes=max(1, -(-int(steps) // LEARNER_EPISODE_STEPS)),",
+            "episodes=LEARNER_EPISODE_STEPS,",
+        ),
+    )
+    caught("learner-error-falls-toward-zero@theorem_check.q_learning")
+
+
 def test_policy_contract_catches_shifted_action_indices(caught, planted):
     caught(f"policy-within-promise@{planted}:off_by_one_action")
 
