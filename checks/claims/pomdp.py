@@ -52,6 +52,8 @@ U = UNIT_ROUNDOFF
 FIRST_ORDER = 1.01
 # the unpruned enumeration of policy trees is used as a reference only up to this many vectors
 ENUMERATION_LIMIT = 20_000
+# the exact belief-tree recursion is run only as deep as this many nodes, (AZ)^h
+TREE_NODES = 5_000
 
 
 # ---------------------------------------------------------------------- instances
@@ -516,26 +518,52 @@ def sample_observable(rng, max_states=5, max_horizon=5):
     }
 
 
+def _tree_horizon(pomdp, horizon, limit=TREE_NODES):
+    """The largest :math:`h \le H` whose belief tree, :math:`(AZ)^h` nodes, fits in ``limit``."""
+    branching = pomdp.n_actions * pomdp.n_observations
+    h = 1
+    while h < horizon and branching ** (h + 1) <= limit:
+        h += 1
+    return h
+
+
 def observable_margin(instance):
     r"""With :math:`O(o\mid s', a) = [o = s']`, the POMDP's :math:`V_t` at the vertex
     :math:`e_s` equals the MDP's finite-horizon value :math:`(T^t 0)(s)`, computed by
     :math:`t` Bellman applications on the MDP. Tolerance: pruning loss plus the α-values' and
-    the Bellman applications' round-off (:func:`_alpha_roundoff`, once more for the MDP)."""
+    the Bellman applications' round-off (:func:`_alpha_roundoff`, once more for the MDP).
+
+    Part ``belief_tree``: the exact belief-tree recursion (:func:`belief_tree_value`, no
+    α-vectors) at the vertices equals :math:`T^h 0` too, for the deepest :math:`h \le t` whose
+    tree fits in ``TREE_NODES`` nodes. Every observation but the successor state has
+    probability 0 here, so this is the one claim whose recursion meets observations of
+    probability 0 (they contribute nothing; :func:`~solvers.pomdp.exact_backup`). Tolerance:
+    the recursion's round-off (:func:`_recursion_roundoff`) plus the MDP side's
+    (:func:`_alpha_roundoff`)."""
     pomdp, mdp, H = instance["pomdp"], instance["mdp"], instance["horizon"]
     result = _exact(instance)
-    V = np.zeros(mdp.n_states)
+    finite_horizon = [np.zeros(mdp.n_states)]
     for _ in range(H):
-        V = mdp.bellman(V)
-    gap = float(np.abs(result.values(np.eye(mdp.n_states)) - V).max())
+        finite_horizon.append(mdp.bellman(finite_horizon[-1]))
+    V = finite_horizon[H]
+    vertices = np.eye(mdp.n_states)
+    gap = float(np.abs(result.values(vertices) - V).max())
     tol = result.pruning_loss_bound + 2 * _alpha_roundoff(pomdp, H)
+    h = _tree_horizon(pomdp, H)
+    tree_gap = float(np.abs(belief_tree_value(pomdp, vertices, h) - finite_horizon[h]).max())
+    tree_tol = _recursion_roundoff(pomdp, h) + _alpha_roundoff(pomdp, h)
+    margin, parts = margin_parts(statement=within(gap, tol), belief_tree=within(tree_gap, tree_tol))
     return Outcome(
-        margin=within(gap, tol),
+        margin=margin,
         quantities={
             "family": "observable",
             "n_states": mdp.n_states,
             "horizon": H,
             "vectors": len(result.value_function),
             "gap": gap,
+            "tree_horizon": h,
+            "tree_gap": tree_gap,
+            "parts": parts,
         },
         tolerance=tol,
         tolerance_note="pruning loss + round-off",

@@ -132,3 +132,15 @@ def test_point_based_backup_that_picks_the_action_after_the_observation(monkeypa
 
     monkeypatch.setattr(pomdp_claims, "pbvi", pbvi)
     caught("pbvi-lower-bound")
+
+
+def test_backup_that_skips_an_observation_some_belief_cannot_see(monkeypatch, caught, rewritten):
+    """The exact backup's guard for observations of probability 0 written for the whole batch:
+    an observation impossible at one belief is dropped at every belief. Only the observable
+    family has such observations (the observation is the successor state)."""
+    monkeypatch.setattr(
+        solvers.pomdp,
+        "exact_backup",
+        rewritten(solvers.pomdp, "exact_backup", "if seen.any():", "if seen.all():"),
+    )
+    caught("belief-mdp-of-observable-pomdp-is-the-mdp")
