@@ -32,7 +32,7 @@ import itertools
 import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
-from checks.references import margin_parts, within
+from checks.references import margin_parts, optimal_solution, within
 from solvers.pomdp import (
     PRUNE_TOL,
     belief_tree_value,
@@ -265,9 +265,9 @@ def belief_update_margin(instance):
 
 
 # ---------------------------------------------------------------------- value functions
-def _exact(instance, **options):
+def _exact(instance, *, certify_change=False, **options):
     pomdp, H = instance["pomdp"], instance["horizon"]
-    return value_iteration(pomdp, H, certify_change=False, **options)
+    return value_iteration(pomdp, H, certify_change=certify_change, **options)
 
 
 def convex_pwl_margin(instance):
@@ -500,7 +500,9 @@ def pbvi_margin(instance):
     return _bound_margin(instance, values, "below")
 
 
-def sample_observable(rng, max_states=5, max_horizon=5):
+def sample_observable(rng, max_states=5, max_horizon=5, signed_rewards=False):
+    """A fully observable POMDP; with ``signed_rewards``, integer rewards in {-2, ..., 2}
+    (values that can fall between horizons, so both directions of ``change`` matter)."""
     S = int(rng.integers(2, max_states + 1))
     mdp = random_mdp(
         rng,
@@ -509,8 +511,10 @@ def sample_observable(rng, max_states=5, max_horizon=5):
         n_successors=int(rng.integers(1, S + 1)),
         gamma=float(rng.choice([0.5, 0.9, 0.99])),
     )
+    if signed_rewards:
+        mdp = type(mdp)(mdp.P, np.round(4 * mdp.R) - 2, mdp.gamma)
     return {
-        "family": "observable",
+        "family": "observable-signed" if signed_rewards else "observable",
         "pomdp": fully_observable(mdp),
         "mdp": mdp,
         "horizon": int(rng.integers(1, max_horizon + 1)),
@@ -519,7 +523,7 @@ def sample_observable(rng, max_states=5, max_horizon=5):
 
 
 def _tree_horizon(pomdp, horizon, limit=TREE_NODES):
-    """The largest :math:`h \le H` whose belief tree, :math:`(AZ)^h` nodes, fits in ``limit``."""
+    r"""The largest :math:`h \le H` whose belief tree, :math:`(AZ)^h` nodes, fits in ``limit``."""
     branching = pomdp.n_actions * pomdp.n_observations
     h = 1
     while h < horizon and branching ** (h + 1) <= limit:
@@ -539,9 +543,16 @@ def observable_margin(instance):
     probability 0 here, so this is the one claim whose recursion meets observations of
     probability 0 (they contribute nothing; :func:`~solvers.pomdp.exact_backup`). Tolerance:
     the recursion's round-off (:func:`_recursion_roundoff`) plus the MDP side's
-    (:func:`_alpha_roundoff`)."""
+    (:func:`_alpha_roundoff`).
+
+    Parts on the certificate towards the infinite horizon (``certify_change``), the one claim
+    whose :math:`V^*` is known independently (the MDP's, from certified policy iteration):
+    ``infinite_horizon_bound``, :math:`\max_s |V_H(e_s) - V^*(s)|` within the solver's
+    ``value_error_bound`` plus policy iteration's bound and the α-values' round-off; and
+    ``change_at_vertices``, :math:`\max_s |V_H(e_s) - V_{H-1}(e_s)|` (a lower bound of the
+    supremum over the simplex) within the reported ``change`` plus twice that round-off."""
     pomdp, mdp, H = instance["pomdp"], instance["mdp"], instance["horizon"]
-    result = _exact(instance)
+    result = _exact(instance, certify_change=True)
     finite_horizon = [np.zeros(mdp.n_states)]
     for _ in range(H):
         finite_horizon.append(mdp.bellman(finite_horizon[-1]))
@@ -552,17 +563,30 @@ def observable_margin(instance):
     h = _tree_horizon(pomdp, H)
     tree_gap = float(np.abs(belief_tree_value(pomdp, vertices, h) - finite_horizon[h]).max())
     tree_tol = _recursion_roundoff(pomdp, h) + _alpha_roundoff(pomdp, h)
-    margin, parts = margin_parts(statement=within(gap, tol), belief_tree=within(tree_gap, tree_tol))
+    optimum = optimal_solution(mdp)
+    at_vertices = result.values(vertices)
+    limit_gap = float(np.abs(at_vertices - optimum.V).max())
+    limit_tol = result.value_error_bound + optimum.value_error_bound + _alpha_roundoff(pomdp, H)
+    last_change = float(np.abs(at_vertices - result.alpha_sets[-2].values(vertices)).max())
+    margin, parts = margin_parts(
+        statement=within(gap, tol),
+        belief_tree=within(tree_gap, tree_tol),
+        infinite_horizon_bound=within(limit_gap, limit_tol),
+        change_at_vertices=within(last_change, result.change + 2 * _alpha_roundoff(pomdp, H)),
+    )
     return Outcome(
         margin=margin,
         quantities={
-            "family": "observable",
+            "family": instance["family"],
             "n_states": mdp.n_states,
             "horizon": H,
             "vectors": len(result.value_function),
             "gap": gap,
             "tree_horizon": h,
             "tree_gap": tree_gap,
+            "infinite_horizon_gap": limit_gap,
+            "value_error_bound": result.value_error_bound,
+            "change": result.change,
             "parts": parts,
         },
         tolerance=tol,
@@ -908,6 +932,7 @@ CLAIMS = [
         sample=sample_observable,
         evaluate=observable_margin,
         trials=budgets(12, 60, 250),
+        strata=({"signed_rewards": False}, {"signed_rewards": True}),
         sizes=budgets({"max_horizon": 4}, {"max_horizon": 5}, {"max_horizon": 6}),
         margin_units="1 - gap / tolerance",
     ),

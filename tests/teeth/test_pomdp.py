@@ -144,3 +144,35 @@ def test_backup_that_skips_an_observation_some_belief_cannot_see(monkeypatch, ca
         rewritten(solvers.pomdp, "exact_backup", "if seen.any():", "if seen.all():"),
     )
     caught("belief-mdp-of-observable-pomdp-is-the-mdp")
+
+
+def test_infinite_horizon_bound_without_its_geometric_sum(monkeypatch, caught, rewritten):
+    """Value iteration's bound towards V* with gamma change for gamma change / (1 - gamma)."""
+    monkeypatch.setattr(
+        solvers.pomdp,
+        "value_iteration",
+        rewritten(
+            solvers.pomdp,
+            "value_iteration",
+            "bound = gamma * change / (1 - gamma) +",
+            "bound = gamma * change +",
+        ),
+    )
+    monkeypatch.setattr(pomdp_claims, "value_iteration", solvers.pomdp.value_iteration)
+    caught("belief-mdp-of-observable-pomdp-is-the-mdp")
+
+
+def test_change_certified_in_one_direction_only(monkeypatch, caught, rewritten):
+    """sup_b |V_H - V_{H-1}| with only sup_b (V_H - V_{H-1}): a value that falls is missed."""
+    monkeypatch.setattr(
+        solvers.pomdp,
+        "value_iteration",
+        rewritten(
+            solvers.pomdp,
+            "value_iteration",
+            "sup_difference(sets[-2], sets[-1], witness=backward),",
+            "0.0,",
+        ),
+    )
+    monkeypatch.setattr(pomdp_claims, "value_iteration", solvers.pomdp.value_iteration)
+    caught("belief-mdp-of-observable-pomdp-is-the-mdp")
