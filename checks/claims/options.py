@@ -86,27 +86,57 @@ def sample_options_instance(rng, max_states=15, rooms_share=0.4):
     }
 
 
+SMDP_VI_TOL = 1e-10  # the accuracy asked of SMDP value iteration (its default tol)
+
+
+def smdp_promise(mdp, exact):
+    r"""What SMDP value iteration at ``tol = SMDP_VI_TOL`` promises on ``mdp``: its stopping rule
+        gives :math:`\lVert V - V^*_O
+    Vert \le (	ext{residual}\cdot m + 2
+    ho)/(1 - m) \le
+            ext{tol} + 2
+    ho/(1-\gamma)`, the modulus :math:`m = \max_s E[\gamma^	au]` being at most
+        :math:`\gamma`, with :math:`
+    ho` a backup's round-off, :math:`(k + 2)u(|r| + |p||V|)` for
+        rows of :math:`k \le S` entries: at most :math:`2(S + 2)u\,	ext{scale}` with ``scale`` the
+        larger of 1, :math:`\max|V^*|` and :math:`\max|R|/(1-\gamma)` (which bound an option
+        model's reward and the values). So ``tol`` plus :math:`10 S\,arepsilon\,	ext{scale}/(1 -
+        \gamma)` (:math:`arepsilon = 2u`), computed from the model and the reference :math:`V^*`
+        alone, never from the answer under test (whose own certificate is held to it)."""
+    scale = max(1.0, float(np.abs(exact.V).max()), mdp.reward_bound / (1 - mdp.gamma))
+    return SMDP_VI_TOL + 10 * mdp.n_states * np.finfo(float).eps * scale / (1 - mdp.gamma)
+
+
 def primitives_recover_margin(instance):
     r"""The SMDP fixed point over the primitive actions and the options equals the primitive
     :math:`V^*`: every option's value is a value of some (non-Markov) policy, so the options
-    cannot raise it, and the primitives attain it. Tolerance: the SMDP stopping rule's certified
-    bound plus :math:`V^*`'s (policy iteration)."""
+    cannot raise it, and the primitives attain it. Tolerance: SMDP value iteration's promise
+    (:func:`smdp_promise`) plus :math:`V^*`'s certified bound (policy iteration); part
+    ``certificate_within_promise`` holds the solve's own ``value_error_bound`` to that promise
+    (a tolerance read from the answer under test would widen with any error it reports)."""
     mdp, options = instance["mdp"], instance["options"]
-    smdp = smdp_value_iteration(mdp, primitive_options(mdp) + options)
+    smdp = smdp_value_iteration(mdp, primitive_options(mdp) + options, tol=SMDP_VI_TOL)
     exact = optimal_solution(mdp)
     gap = float(np.abs(smdp.V - exact.V).max())
-    tol = smdp.value_error_bound + exact.value_error_bound
+    promise = smdp_promise(mdp, exact)
+    tol = promise + exact.value_error_bound
+    margin, parts = margin_parts(
+        statement=within(gap, tol),
+        certificate_within_promise=within(smdp.value_error_bound, promise),
+    )
     return Outcome(
-        margin=within(gap, tol),
+        margin=margin,
         quantities={
             "family": instance["family"],
             "n_states": mdp.n_states,
             "options": len(options),
             "gap": gap,
             "iterations": smdp.iterations,
+            "value_error_bound": smdp.value_error_bound,
+            "parts": parts,
         },
         tolerance=tol,
-        tolerance_note="certified bounds of SMDP value iteration and of V*",
+        tolerance_note="SMDP value iteration's promise + V*'s certified bound",
     )
 
 
@@ -124,25 +154,38 @@ def two_iterations_margin(instance):
     while two sweeps with the primitive actions leave every state more than two
     steps from the goal at 0 (their support grows by one cell per sweep).
 
-    Tolerance for optimality: the fixed point's certified bound plus the round-off of the
-    direct solve of the greedy policy's value, :math:`10Su\max|V|` over its condition
-    :math:`1/(1-\gamma)`; the support parts are exact (a value is 0 or not)."""
+    Tolerance for optimality: the fixed point's promise (:func:`smdp_promise`, with the
+    primitive :math:`V^*` as the scale: the option values are at most it) plus the round-off of
+    the direct solve of the greedy policy's value, :math:`10Su\max|V|` over its condition
+    :math:`1/(1-\gamma)`; the support parts are exact (a value is 0 or not). Part
+    ``certificate_within_promise`` holds the fixed point's own bound to its promise, and
+    ``two_sweeps_bound`` holds the bound reported after two sweeps,
+    :math:`m\lVert V_2 - V_1\rVert/(1-m)`, to what it claims: it covers
+    :math:`\lVert V_2 - V^*_H\rVert` (within the fixed point's promise and a backup's
+    round-off)."""
     domain = four_rooms(instance["goal"])
     mdp, H = domain.mdp, hallway_options(domain)
-    fixed = smdp_value_iteration(mdp, H)
+    exact = optimal_solution(mdp)
+    promise = smdp_promise(mdp, exact)
+    fixed = smdp_value_iteration(mdp, H, tol=SMDP_VI_TOL)
     two = smdp_value_iteration(mdp, H, sweeps=2)
     # a sweep's option is greedy for the values it started from: greedy(V_2) is the third's
     greedy_value = option_policy_value(mdp, H, smdp_value_iteration(mdp, H, sweeps=3).option)
     S = mdp.n_states
     non_goal = np.arange(S) != domain.goal
-    tol = fixed.value_error_bound + 10 * S * np.finfo(float).eps * max(
-        1.0, float(np.abs(fixed.V).max())
-    ) / (1 - mdp.gamma)
+    roundoff = (
+        10 * S * np.finfo(float).eps * max(1.0, float(np.abs(exact.V).max())) / (1 - mdp.gamma)
+    )
+    tol = promise + roundoff
     primitive = smdp_value_iteration(mdp, primitive_options(mdp), sweeps=2)
     distance = _grid_distance(domain)
     far = distance > 2
     margin, parts = margin_parts(
         statement=within(float(np.abs(greedy_value - fixed.V).max()), tol),
+        certificate_within_promise=within(fixed.value_error_bound, promise),
+        two_sweeps_bound=within(
+            float(np.abs(two.V - fixed.V).max()), two.value_error_bound + promise + roundoff
+        ),
         every_state_valued=1.0 if (two.V[non_goal] > 0).all() else -1.0,
         primitives_one_cell_per_sweep=1.0 if (primitive.V[far] == 0).all() else -1.0,
     )

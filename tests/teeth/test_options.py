@@ -1,8 +1,9 @@
 """Teeth of the options claims: an option model whose stopping distribution forgets the
 discount, hallway options that stop after one step, option learners whose options stop after
 every step or whose intra-option target forgets the termination or the discount, an
-intra-option operator that switches to options that may not start, and an intra-option
-solve whose certificate has lost its unit round-off."""
+intra-option operator that switches to options that may not start, an intra-option
+solve whose certificate has lost its unit round-off, SMDP value iteration stopping early with a
+certificate that says so, and its bound after a fixed number of sweeps too small."""
 
 import dataclasses
 
@@ -104,3 +105,37 @@ def test_intra_option_certificate_without_the_unit_roundoff(monkeypatch, caught,
     )
     monkeypatch.setattr(options_claims, "intra_option_value_iteration", solve)
     caught("intra-option-learning-converges")
+
+
+def test_smdp_value_iteration_stopping_early_with_a_consistent_certificate(
+    monkeypatch, caught, rewritten
+):
+    """The stopping threshold without its factor 1 - modulus: the solve stops early and its
+    certificate says so; a tolerance read from that certificate would have widened with it."""
+    monkeypatch.setattr(
+        options_claims,
+        "smdp_value_iteration",
+        rewritten(
+            solvers.options,
+            "smdp_value_iteration",
+            "threshold = tol * (1 - modulus) / max(modulus, 1e-300)",
+            "threshold = tol / max(modulus, 1e-300)",
+        ),
+    )
+    caught("options-with-primitives-recover-optimal-value")
+
+
+def test_smdp_sweeps_bound_over_one_plus_the_modulus(monkeypatch, caught, rewritten):
+    """The bound after a fixed number of sweeps with 1 + m for 1 - m: too small to cover V_2's
+    distance to the fixed point."""
+    monkeypatch.setattr(
+        options_claims,
+        "smdp_value_iteration",
+        rewritten(
+            solvers.options,
+            "smdp_value_iteration",
+            "bound = residual * modulus / (1 - modulus) if sweeps",
+            "bound = residual * modulus / (1 + modulus) if sweeps",
+        ),
+    )
+    caught("hallway-options-plan-in-two-iterations")
