@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
+from checks.references import margin_parts, within
 from solvers.steps import (
     derivatives,
     gradient_step,
@@ -65,6 +66,7 @@ def sample_objective(rng, max_dim=6, orthogonal=False, max_condition=1e3):
         "b": rng.normal(size=n),
         "theta": rng.normal(size=n),
         "alpha": float(10 ** rng.uniform(-3, 0)),
+        "orthogonal": orthogonal,
     }
 
 
@@ -80,6 +82,54 @@ def _composed(instance, h):
     zmax = float(np.max(M @ instance["theta"] + c))  # a constant shift keeps exp in range
     value = -(zmax + ca.log(ca.sum1(ca.exp(z - zmax)))) - 0.5 * ca.dot(T, ca.mtimes(ca.DM(Q), T))
     return ca.Function("f_x", [X], [value])
+
+
+def step_against_its_definition(instance, step, kind, step_size=1.0):
+    r"""The parts that hold a step in :math:`\theta` to its own definition, with derivatives
+    computed independently of the step (CasADi's algorithmic differentiation of :math:`f`,
+    where the step used the closed forms): ``value``, the reported :math:`f(\theta)`;
+    ``direction``, :math:`d = \alpha\nabla f` (``kind="gradient"``) or the residual of
+    :math:`Hd = -\nabla f` (``kind="newton"``); ``point``, :math:`\theta^+ = \theta + d`. The
+    invariance statements compare two steps made by the same function, so a bug shared by
+    both (a lost step size, a slipped sign, a point that is not :math:`\theta + d`) cancels
+    there and is seen here.
+
+    Tolerances. Each side computes :math:`z = M\theta + c`, a softmax over ``k`` terms and
+    products with :math:`M^\top` and ``Q``: entrywise errors of at most :math:`(k + n + 4)u`
+    times the magnitudes involved, which are :math:`|f| + \max|z| + \tfrac12|\theta|^\top
+    |Q||\theta| + 1` for the value, :math:`g_s = \max|M| + \max(|Q||\theta|)` for the gradient
+    and :math:`\max|M|^2 + \max|Q|` for the Hessian; twice that for a difference of two
+    computations, twice again as slack: :math:`4(k + n + 4)u` times each. A backward-stable
+    symmetric solve leaves a residual of at most :math:`n u\lVert H\rVert\lVert d\rVert`
+    (times 10); the point, one addition, :math:`2u(|\theta| + |d|)`."""
+    M, c, Q, theta = instance["M"], instance["c"], instance["Q"], instance["theta"]
+    k, n = M.shape
+    value, gradient, hessian = derivatives(_composed(instance, lambda X: X), theta)
+    d = step.direction
+    z = M @ theta + c
+    relative = 4 * (k + n + 4) * U
+    value_tol = relative * (
+        abs(value) + float(np.abs(z).max()) + 0.5 * np.abs(theta) @ np.abs(Q) @ np.abs(theta) + 1
+    )
+    gradient_tol = relative * (float(np.abs(M).max()) + float((np.abs(Q) @ np.abs(theta)).max()))
+    if kind == "gradient":
+        direction_error = float(np.abs(d - step_size * gradient).max())
+        direction_tol = abs(step_size) * gradient_tol + 2 * U * float(np.abs(d).max())
+    else:
+        hessian_tol = relative * (float(np.abs(M).max()) ** 2 + float(np.abs(Q).max()))
+        direction_error = float(np.abs(hessian @ d + gradient).max())
+        direction_tol = (
+            10 * n * U * np.linalg.norm(hessian, np.inf) * float(np.abs(d).max())
+            + hessian_tol * float(np.abs(d).sum())
+            + gradient_tol
+        )
+    point_error = float(np.abs(step.x - (theta + d)).max())
+    point_tol = 2 * U * float((np.abs(theta) + np.abs(d)).max())
+    return {
+        "value": within(abs(step.value - value), value_tol),
+        "direction": within(direction_error, direction_tol),
+        "point": within(point_error, point_tol),
+    }
 
 
 def _gradient_mismatch(instance):
@@ -98,7 +148,7 @@ def _gradient_mismatch(instance):
     # x = A^{-1}(theta - b) (backward stable: relative error n u cond(A)), A^T g and A x+:
     # each adds n u |A| times its operand
     tol = 8 * n * U * cond * np.linalg.norm(A, 2) * scale
-    return mismatch, tol, cond, float(np.linalg.norm(step_theta.direction))
+    return mismatch, tol, cond, step_theta
 
 
 def gradient_mismatch_margin(instance):
@@ -106,15 +156,28 @@ def gradient_mismatch_margin(instance):
     each coordinate system; the statement "they agree" holds within
     :math:`\tau = 8n\,u\,\mathrm{cond}(A)\|A\|(\|\theta\| + \|b\| + \alpha\|\nabla f\|)` (the
     round-off of the solve for ``x`` and of the two products). Margin :math:`1 - \text{mismatch}
-    /\tau`; for non-orthogonal ``A`` the mismatch is :math:`\alpha\|(AA^\top - I)\nabla f\|`."""
-    mismatch, tol, cond, step = _gradient_mismatch(instance)
+    /\tau`; for non-orthogonal ``A`` the mismatch is :math:`\alpha\|(AA^\top - I)\nabla f\|`.
+
+    For the rotation (a theorem), also the parts of :func:`step_against_its_definition`: the
+    :math:`\theta`-step against :math:`\theta + \alpha\nabla f` with independent derivatives.
+    A counterexample's margin is the mismatch alone (a part there could only make it look
+    refuted)."""
+    mismatch, tol, cond, step_theta = _gradient_mismatch(instance)
+    step = float(np.linalg.norm(step_theta.direction))
+    parts = {"statement": 1 - mismatch / tol}
+    if instance["orthogonal"]:
+        parts.update(
+            step_against_its_definition(instance, step_theta, "gradient", instance["alpha"])
+        )
+    margin, parts = margin_parts(**parts)
     return Outcome(
-        margin=1 - mismatch / tol,
+        margin=margin,
         quantities={
             "n": instance["theta"].size,
             "cond_A": cond,
             "mismatch": mismatch,
             "relative_mismatch": mismatch / step if step > 0 else 0.0,
+            "parts": parts,
         },
         tolerance=tol,
         tolerance_note="round-off of a backward-stable solve and two products",
@@ -132,7 +195,7 @@ def _newton_mismatch(instance, h, h_numpy, h_inverse):
     mismatch = float(np.linalg.norm(mapped - step_theta.x))
     rel = mismatch / max(float(np.linalg.norm(step_theta.direction)), 1e-300)
     _, _, Hx = derivatives(fx, x)
-    return rel, float(np.linalg.cond(Hx)), float(np.linalg.cond(step_theta.hessian))
+    return rel, float(np.linalg.cond(Hx)), float(np.linalg.cond(step_theta.hessian)), step_theta
 
 
 def newton_affine_margin(instance):
@@ -144,12 +207,14 @@ def newton_affine_margin(instance):
     :math:`\theta`-space one :math:`Hd = -\nabla f` (:math:`n u\,\mathrm{cond}(H)`), and mapping
     and the derivatives of CasADi add :math:`n u\,\mathrm{cond}(A)` each:
     :math:`\tau = 10 n u (\mathrm{cond}(A^\top HA) + \mathrm{cond}(H) + \mathrm{cond}(A))`.
-    Margin :math:`1 - \text{mismatch}/\tau`.
+    Margin :math:`1 - \text{mismatch}/\tau`, and the parts of
+    :func:`step_against_its_definition` (the :math:`\theta`-step against :math:`Hd =
+    -\nabla f` and :math:`\theta + d`, derivatives from CasADi).
     """
     import casadi as ca
 
     A, b = instance["A"], instance["b"]
-    rel, cond_x, cond_theta = _newton_mismatch(
+    rel, cond_x, cond_theta, step_theta = _newton_mismatch(
         instance,
         lambda X: ca.mtimes(ca.DM(A), X) + ca.DM(b),
         lambda x: A @ x + b,
@@ -157,13 +222,17 @@ def newton_affine_margin(instance):
     )
     n = b.size
     tol = 10 * n * U * (cond_x + cond_theta + np.linalg.cond(A))
+    margin, parts = margin_parts(
+        statement=1 - rel / tol, **step_against_its_definition(instance, step_theta, "newton")
+    )
     return Outcome(
-        margin=1 - rel / tol,
+        margin=margin,
         quantities={
             "n": n,
             "cond_A": float(np.linalg.cond(A)),
             "cond_H_x": cond_x,
             "relative_mismatch": rel,
+            "parts": parts,
         },
         tolerance=tol,
         tolerance_note="backward-stable solves: n u times the condition numbers",
@@ -187,7 +256,7 @@ def newton_nonlinear_margin(instance):
     import casadi as ca
 
     with np.errstate(over="ignore"):
-        rel, cond_x, cond_theta = _newton_mismatch(instance, ca.exp, np.exp, np.log)
+        rel, cond_x, cond_theta, _ = _newton_mismatch(instance, ca.exp, np.exp, np.log)
     n = instance["theta"].size
     jac_cond = float(instance["theta"].max() / instance["theta"].min())
     tol = 10 * n * U * (cond_x + cond_theta + jac_cond)

@@ -58,3 +58,38 @@ def test_natural_gradient_closed_form_without_the_two(monkeypatch, caught):
 
     monkeypatch.setattr(steps_claims, "steepest_ascent", steepest_ascent)
     caught("natural-gradient-kl-steepest")
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        ("d = step_size * g", "d = g"),  # the step size lost
+        ("StepResult(_point(x) + d, d,", "StepResult(_point(x) - d, d,"),  # a descent point
+    ],
+    ids=["without-the-step-size", "point-stepped-downhill"],
+)
+def test_gradient_step_with_a_bug_both_coordinate_systems_share(
+    monkeypatch, caught, rewritten, old, new
+):
+    """A bug in the step itself, so in both coordinate systems: the rotated steps still agree,
+    and only the step's own definition sees it."""
+    monkeypatch.setattr(
+        steps_claims, "gradient_step", rewritten(solvers.steps, "gradient_step", old, new)
+    )
+    caught("gradient-step-orthogonal-invariant")
+
+
+def test_newton_step_uphill_in_both_coordinate_systems(monkeypatch, caught, rewritten):
+    """H^{-1} grad f added instead of subtracted, in both coordinate systems: affine
+    invariance still holds; the step's residual H d + grad f does not vanish."""
+    monkeypatch.setattr(
+        steps_claims,
+        "newton_step",
+        rewritten(
+            solvers.steps,
+            "newton_step",
+            'd = -step_size * sla.solve(H, g, assume_a="sym")',
+            'd = step_size * sla.solve(H, g, assume_a="sym")',
+        ),
+    )
+    caught("newton-step-affine-invariant")
