@@ -354,8 +354,18 @@ def natural_gradient_margin(instance):
     d_\theta\rVert + \alpha\lVert A d_x\rVert)` times :math:`n`. A step that is only first-order
     right (a gradient step in one of the parameterizations) exceeds it.
 
-    Margin: the worst of :math:`1 - \text{relative difference}/\tau` and
-    :math:`1 - \text{gap}(\alpha)/\text{bound}(\alpha)`."""
+    Both directions come from the same function, so a bug it has in both parameterizations
+    (a lost factor, a slipped sign, a point that is not :math:`\theta + d`) would cancel in
+    the comparison; part ``theta_step`` holds the :math:`\theta`-step to its definition with a
+    gradient computed independently, in closed form: :math:`\partial_i \sum_k f_k p_k =
+    p_i(f_i - \bar f)`, :math:`\bar f = \sum_k p_k f_k`, and checks the reported gradient
+    against it (to :math:`8(K + 2)u\max|f|`), the residual :math:`\lVert G_\theta d - \nabla
+    f\rVert_\infty` (to :math:`10 n u\lVert G_\theta\rVert_\infty\lVert d\rVert_\infty`, a
+    backward-stable Cholesky solve, plus the gradient's tolerance) and the point
+    :math:`\theta + d` (to :math:`2u(|\theta| + |d|)`, one addition).
+
+    Margin: the worst of :math:`1 - \text{relative difference}/\tau`,
+    :math:`1 - \text{gap}(\alpha)/\text{bound}(\alpha)` and the ``theta_step`` parts."""
     import casadi as ca
 
     cat, th, J, G_x, G_t = _reparam(instance)
@@ -396,13 +406,31 @@ def natural_gradient_margin(instance):
             )
         )
         step_ratios.append(float(gap / (a * direction_error + taylor + roundoff)))
+    z = np.append(th, 0.0)
+    p = np.exp(z - z.max())
+    p /= p.sum()
+    closed_gradient = p[:n] * (fvals[:n] - p @ fvals)
+    gradient_tol = 8 * (fvals.size + 2) * U * float(np.abs(fvals).max())
+    residual = float(np.abs(G_t @ ng_t - closed_gradient).max())
+    residual_tol = (
+        10 * n * U * np.linalg.norm(G_t, np.inf) * float(np.abs(ng_t).max()) + gradient_tol
+    )
+    point_error = float(np.abs(step_t.x - (th + ng_t)).max())
+    margin, parts = margin_parts(
+        statement=1 - rel / tol,
+        finite_steps=1 - max(step_ratios),
+        theta_step_gradient=within(float(np.abs(grad_t - closed_gradient).max()), gradient_tol),
+        theta_step_direction=within(residual, residual_tol),
+        theta_step_point=within(point_error, 2 * U * float((np.abs(th) + np.abs(ng_t)).max())),
+    )
     return Outcome(
-        margin=1 - max(rel / tol, max(step_ratios)),
+        margin=margin,
         quantities={
             "K": instance["K"],
             "relative_difference": rel,
             "plain_gradient_difference": plain,
             "step_gap_ratios": step_ratios,
+            "parts": parts,
         },
         tolerance=tol,
         tolerance_note="Cholesky solves: n u cond; finite steps: Taylor bound of sinh",

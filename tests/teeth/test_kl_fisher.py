@@ -163,3 +163,27 @@ def test_sample_fisher_normalized_by_m_minus_one(monkeypatch, caught):
 
     monkeypatch.setattr(kl_claims, "sample_fisher", unbiased_looking)
     caught("fisher-sample-estimate-consistent")
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        ("d = scale * direction", "d = -scale * direction"),  # a descent direction
+        ("StepResult(_point(x) + d, d,", "StepResult(_point(x) - d, d,"),  # the point
+    ],
+    ids=["descending", "point-stepped-back"],
+)
+def test_natural_gradient_step_with_a_bug_both_parameterizations_share(
+    monkeypatch, caught, rewritten, old, new
+):
+    """The bug sits in the step function, so in both parameterizations: the directions still
+    map onto each other; the theta-step against its definition does not hold."""
+    import checks.claims.kl_fisher as kl_claims
+    import solvers.steps
+
+    monkeypatch.setattr(
+        kl_claims,
+        "natural_gradient_step",
+        rewritten(solvers.steps, "natural_gradient_step", old, new),
+    )
+    caught("natural-gradient-reparam-invariant")
