@@ -686,7 +686,13 @@ def lqr_margin(instance):
     length, :meth:`theory.lqr.LQR.average_kl`, against its definition
     (:func:`_average_kl_gap`): the cosine of (iii) is scale-free, so a KL off by a constant
     factor (a :math:`1 + \gamma` for :math:`1 - \gamma`) changes every step's length and no
-    other part.
+    other part. (v) ``fisher_equation``: the Fisher matrix :meth:`theory.lqr.LQR.evaluate`
+    reports maps the natural gradient it reports onto the vanilla one,
+    :math:`F\,\mathrm{vec}(\tilde\nabla J) = \mathrm{vec}(\nabla J)` at the start (the
+    definition :math:`\tilde\nabla J = F^{-1}\nabla J`; with :math:`F = I_m\otimes\Sigma_K/
+    \sigma^2` and row-major vectors this is exact for the computed :math:`\Sigma_K`), within
+    :math:`4(n + 2)u` times :math:`|F||\tilde\nabla J| + |\nabla J|` entrywise (the products'
+    round-off): the Fisher enters no other part.
     """
     from solvers.policy_gradient import lqr_descent
 
@@ -726,7 +732,14 @@ def lqr_margin(instance):
         steepest.append(within(max(1.0 - ratio, 0.0), tolerance))
         cosines.append(ratio)
     parts["steepest_first_order"] = min(steepest) if steepest else 1.0
-    parts["average_kl"] = _average_kl_gap(lqr, K0, lqr.evaluate(K0).gradient)
+    start = lqr.evaluate(K0)
+    parts["average_kl"] = _average_kl_gap(lqr, K0, start.gradient)
+    mapped = start.fisher @ start.natural_gradient.ravel()
+    fisher_scale = np.abs(start.fisher) @ np.abs(start.natural_gradient.ravel())
+    parts["fisher_equation"] = within(
+        float(np.abs(mapped - start.gradient.ravel()).max()),
+        4 * (n + 2) * UNIT_ROUNDOFF * float((fisher_scale + np.abs(start.gradient.ravel())).max()),
+    )
     margin, parts = margin_parts(**parts)
     return Outcome(
         margin=margin,

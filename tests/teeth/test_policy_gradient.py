@@ -264,6 +264,19 @@ def test_lqr_average_kl_with_one_plus_gamma(monkeypatch, caught, rewritten):
     caught("natural-gradient-lqr")
 
 
+def test_lqr_fisher_over_sigma_for_sigma_squared(monkeypatch, caught, rewritten):
+    """The Gaussian policy's Fisher divided by sigma, not sigma squared: invisible at
+    sigma = 1, and in every part but the Fisher's own equation (the natural gradient is
+    computed in closed form)."""
+    import theory.lqr
+
+    evaluate = rewritten(
+        theory.lqr, "LQR.evaluate", "Sigma) / self.sigma**2", "Sigma) / self.sigma"
+    )
+    monkeypatch.setattr(theory.lqr.LQR, "evaluate", evaluate)
+    caught("natural-gradient-lqr")
+
+
 def test_movement_primitive_forcing_scaled_by_goal_plus_start(monkeypatch, caught, rewritten):
     """The forcing term scaled by g + y0 for g - y0: invisible on the PoWER task (y0 = 0) and
     in the linear response (built by the same integrator), seen by the state-space recursion
