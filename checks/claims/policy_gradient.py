@@ -1501,10 +1501,29 @@ LQR_SAMPLE_LEVEL = 1e-3
 
 
 def sample_lqr_estimation(rng, alpha=LQR_SAMPLE_LEVEL / 12):
-    """An LQR and a start gain as for ``natural-gradient-lqr``, the seeds of the independent
+    r"""An LQR and a start gain as for ``natural-gradient-lqr``, with 2 or 3 states and a
+    correlated start distribution :math:`x_0 \sim N(0, \Sigma_0)`, :math:`\Sigma_0 = CC^\top/n
+    + 0.1I` (so that the episodes' start is drawn through a non-symmetric factor, which a
+    transposition would change, and which the identity would not), the seeds of the independent
     runs, and the trial's level."""
-    instance = sample_lqr(rng)
-    runs = runs_for_level(LQR_SAMPLE_RUNS, alpha / 4)  # two statements, two medians each
+    from theory.lqr import LQR
+
+    instance = sample_lqr(rng, n_states=int(rng.integers(2, 4)))
+    lqr = instance["lqr"]
+    n = lqr.n_states
+    C = rng.normal(size=(n, n))
+    instance["lqr"] = LQR(
+        lqr.A,
+        lqr.B,
+        lqr.Q,
+        lqr.R,
+        gamma=lqr.gamma,
+        sigma=lqr.sigma,
+        initial_covariance=C @ C.T / n + 0.1 * np.eye(n),
+        noise_covariance=lqr.noise_covariance,
+    )
+    # three statements at alpha / 3 each: two error ratios (two medians each) and the start
+    runs = runs_for_level(LQR_SAMPLE_RUNS, alpha / 6)
     instance.update(seeds=rng.integers(2**63, size=runs).tolist(), alpha=alpha)
     return instance
 
@@ -1524,6 +1543,16 @@ def _blocks(episodes, count):
         )
         for i in range(count)
     ]
+
+
+def chi_square_margin(statistic, dof, alpha):
+    r"""The margin of ``statistic`` against the exact two-sided :math:`\chi^2_{dof}` interval
+    at level ``alpha`` (:math:`\alpha/2` in each tail): 1 at its mean ``dof``, 0 at either end
+    of the interval, negative outside (the data refute the variance the statistic assumes)."""
+    from scipy.stats import chi2
+
+    low, high = chi2.ppf(alpha / 2, dof), chi2.isf(alpha / 2, dof)
+    return float(min((statistic - low) / (dof - low), (high - statistic) / (high - dof)))
 
 
 def lqr_estimation_margin(instance):
@@ -1550,12 +1579,20 @@ def lqr_estimation_margin(instance):
     mean square over the blocks of each block estimate's error (a consistent estimator's falls
     by :math:`64^{-1/2}` between the sizes, a biased one's tends to its bias); the ratio of the
     median statistics at the two sizes is at most :math:`64^{-1/4}`, refuted when
-    order-statistic bounds of the two medians, at half the trial's level each statement,
+    order-statistic bounds of the two medians, at a third of the trial's level each statement,
     show it above (:func:`checks.references.convergence_toward_zero`, unpaired). The blocks
     are there for power: a first version compared one estimate's error per run (200 and 51200
     episodes), and with a single parameter that error is a half-normal variable, so spread out
     that the medians' bounds failed 2 of 12 thorough trials on true instances; the root mean
-    square of 16 is concentrated (a chi variable with 16 degrees of freedom).
+    square of 16 is concentrated (a chi variable with 16 degrees of freedom). (v) The episodes
+    start from :math:`N(0, \Sigma_0)`, the hypothesis the closed forms assume: along the
+    eigenvectors :math:`v` of the smallest and the largest eigenvalue :math:`\lambda` of
+    :math:`\Sigma_0`, :math:`\sum_i (v^\top x_{0,i})^2/\lambda` over all :math:`N` episodes of
+    all runs is :math:`\chi^2_N` (the mean is known, 0), refuted outside its exact two-sided
+    interval at a sixth of the trial's level each (:func:`chi_square_margin`). A start drawn
+    through the transposed Cholesky factor, :math:`N(0, C^\top C)`, leaves the estimators
+    converging to the gradient of another start distribution, a bias below what (iii, iv) can
+    see at these sizes.
     """
     from checks.references import convergence_toward_zero
     from solvers.policy_gradient import (
@@ -1594,11 +1631,17 @@ def lqr_estimation_margin(instance):
         100 * H * (n + m) * UNIT_ROUNDOFF * value.cost * (1 + conditioning),
     )
     errors = {"gpomdp": ([], []), "enac": ([], [])}
+    # the start distribution's extreme directions: a wrong factor of Sigma_0 moves them
+    eigenvalues, eigenvectors = np.linalg.eigh(lqr.initial_covariance)
+    directions = eigenvectors[:, [0, -1]]
+    start_squares, start_count = np.zeros(2), 0
     for seed in instance["seeds"]:
         rng = np.random.default_rng(seed)
         sizes = (LQR_SAMPLE_EPISODES, LQR_SAMPLE_GROWTH * LQR_SAMPLE_EPISODES)
         for column, size in enumerate(sizes):
             episodes = sample_lqr_episodes(lqr, K, rng, size, H)
+            start_squares += np.square(episodes.states[:, 0] @ directions).sum(axis=0)
+            start_count += size
             gpomdp, enac = [], []
             for block in _blocks(episodes, LQR_SAMPLE_BLOCKS):
                 mean = likelihood_ratio_gradient(block).mean(axis=0).reshape(K.shape)
@@ -1609,9 +1652,14 @@ def lqr_estimation_margin(instance):
             errors["gpomdp"][column].append(float(np.sqrt(np.mean(np.square(gpomdp)))))
             errors["enac"][column].append(float(np.sqrt(np.mean(np.square(enac)))))
     quantities = {"n": n, "m": m, "gamma": lqr.gamma, "sigma": lqr.sigma}
+    statistics = start_squares / eigenvalues[[0, -1]]
+    parts["episodes_start_from_sigma_0"] = min(
+        chi_square_margin(x, start_count, instance["alpha"] / 6) for x in statistics
+    )
+    quantities["start_variance_ratios"] = (statistics / start_count).tolist()
     for name, (first, last) in errors.items():
         statement, decision = convergence_toward_zero(
-            first, last, instance["alpha"] / 2, LQR_SAMPLE_GROWTH ** (-0.5), paired=False
+            first, last, instance["alpha"] / 3, LQR_SAMPLE_GROWTH ** (-0.5), paired=False
         )
         parts[f"{name}_error_falls"] = statement
         quantities[f"{name}_median_ratio"] = decision["median_ratio"]
@@ -1838,7 +1886,8 @@ CLAIMS = [
         trials=budgets(1, 4, 12),
         level=LQR_SAMPLE_LEVEL,
         refutes="the confidence bounds of the two medians show the ratio of the median errors "
-        "above 64^(-1/4), for GPOMDP or eNAC",
+        "above 64^(-1/4), for GPOMDP or eNAC; or the start states' variance along an extreme "
+        "eigenvector of Sigma_0 falls outside its exact chi-square interval",
         margin_units="smallest part: 1 - bound / threshold (error ratios), 1 - error / "
         "round-off bound (the closed forms)",
         report_columns=[

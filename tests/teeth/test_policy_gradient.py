@@ -277,6 +277,21 @@ def test_lqr_fisher_over_sigma_for_sigma_squared(monkeypatch, caught, rewritten)
     caught("natural-gradient-lqr")
 
 
+def test_lqr_episodes_started_through_the_transposed_factor(monkeypatch, caught, rewritten):
+    """x_0 = z C instead of z C^T for the Cholesky factor C of Sigma_0: the episodes start
+    from N(0, C^T C), not N(0, Sigma_0); invisible with the identity (or one state)."""
+    import solvers.policy_gradient as pg
+
+    sample = rewritten(
+        pg,
+        "sample_lqr_episodes",
+        "x = rng.standard_normal((n, nx)) @ start.T",
+        "x = rng.standard_normal((n, nx)) @ start",
+    )
+    monkeypatch.setattr(pg, "sample_lqr_episodes", sample)
+    caught("lqr-sampled-gradients-consistent")
+
+
 def test_movement_primitive_forcing_scaled_by_goal_plus_start(monkeypatch, caught, rewritten):
     """The forcing term scaled by g + y0 for g - y0: invisible on the PoWER task (y0 = 0) and
     in the linear response (built by the same integrator), seen by the state-space recursion
