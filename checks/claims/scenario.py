@@ -43,7 +43,7 @@ from scipy import stats
 
 from checks.claim import Claim, Outcome, budgets
 from checks.latex import RawLatex, environment, figure_input
-from checks.references import lp_slack, optimal_solution, within
+from checks.references import lp_slack, optimal_solution, promise_margin, within
 from solvers.alp import SampledALPSolver, approximate_lp, sampled_alp
 from solvers.lp import LPStatus
 from solvers.scenario import (
@@ -460,19 +460,24 @@ def convergence_margin(instance):
     ``S*A`` above the largest ``m``, so that sampling with replacement does not cover nearly
     every pair (which would favor small models). The first draw of each ``m`` is solved a second
     way, by :class:`solvers.alp.SampledALPSolver` (one reusable HiGHS model) on the same
-    pairs, and the two optima must agree within their slacks. Margin: the minimum over the sizes of
+    pairs, and the two optima must agree within their slacks. The reference :math:`V^*` of
+    each size is held to ``REFERENCE_ACCURACY`` by its certified bound
+    (:func:`checks.references.promise_margin`), as in every claim that measures against it.
+    Margin: the minimum over the sizes of
     :math:`1 - \text{gap}(m_{max})/\text{gap}(m_{min})` and
-    :math:`1 - \log_4(m^*(S_{max})/m^*(S_{min}))`.
+    :math:`1 - \log_4(m^*(S_{max})/m^*(S_{min}))`, and of those parts.
     """
     rng = np.random.default_rng(instance["seed"])
     K, gamma, grid = instance["K"], instance["gamma"], instance["m_grid"]
     target = 0.02
-    shrink, m_star, table, agreement = [], [], {}, []
+    shrink, m_star, table, agreement, references = [], [], {}, [], []
     for S in instance["sizes"]:
         mdp = random_mdp(rng, S, 3, n_successors=5, gamma=gamma)
         Phi = random_features(rng, S, K)
         c = np.full(S, 1.0 / S)
-        V_star = optimal_solution(mdp).V
+        reference = optimal_solution(mdp)
+        references.append(promise_margin(reference.value_error_bound, mdp))
+        V_star = reference.V
         full = approximate_lp(mdp, Phi, c)
         e_star = float(c @ np.abs(V_star - full.V))
         norm = float(c @ np.abs(V_star))
@@ -500,8 +505,9 @@ def convergence_margin(instance):
         m_star.append(_m_for_gap(grid, gaps, target))
     growth = 1 - math.log(m_star[-1] / m_star[0], 4)
     return Outcome(
-        margin=min(*shrink, growth, *agreement),
+        margin=min(*shrink, growth, *agreement, *references),
         quantities={
+            "reference_promise": min(references),
             "sizes": list(instance["sizes"]),
             "m_grid": list(grid),
             "median_relative_gaps": {str(k): v for k, v in table.items()},
