@@ -1269,7 +1269,10 @@ def power_margin(instance):
     (contracting) recurrence; :math:`\exp(-\lvert\cdot\rvert)` is 1-Lipschitz. Cross-check
     (viii): direct Euler integration against the affine state-space recursion, on a primitive with
     a nonzero start (:func:`_euler_as_state_space_gap`): (vii) compares two uses of the same
-    integrator, which share its bugs.
+    integrator, which share its bugs. (ix) ``equal_rollouts``: every run of the three searches
+    spent no more than the budget, and the rollouts it counts (``rollouts_used``) are the
+    rollouts it ran (``rollout_returns``): the comparisons (iii, iv) are at equal rollouts only
+    if that accounting is right (exact, +1 or -1).
     """
     from solvers.policy_search import finite_difference_search, likelihood_ratio_search, power
     from theory.movement_primitive import MovementPrimitive
@@ -1322,6 +1325,12 @@ def power_margin(instance):
     tolerance = 10 * primitive.steps * UNIT_ROUNDOFF * (1 + np.abs(theta).sum()) * scale
     parts["return_two_ways"] = within(abs(direct - runs[0].returns[-1]), tolerance)
     parts["euler_as_state_space"] = _euler_as_state_space_gap(theta)
+    # "at equal rollouts": each search's count of what it spent is what it ran, in budget
+    honest = all(
+        r.rollouts_used[-1] == len(r.rollout_returns) <= POWER_ROLLOUTS
+        for r in (*runs, *fd_runs, *lr_runs)
+    )
+    parts["equal_rollouts"] = 1.0 if honest else -1.0
     margin, parts = margin_parts(**parts)
 
     def median_curve(searches):

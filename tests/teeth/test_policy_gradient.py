@@ -292,6 +292,22 @@ def test_lqr_episodes_started_through_the_transposed_factor(monkeypatch, caught,
     caught("lqr-sampled-gradients-consistent")
 
 
+def test_finite_differences_not_counting_its_reference_rollout(monkeypatch, caught, rewritten):
+    """An iteration of finite differences charged ``perturbations`` rollouts, not
+    ``perturbations + 1``: it runs more than its budget, and the comparison is not at equal
+    rollouts."""
+    import solvers.policy_search as policy_search
+
+    search = rewritten(
+        policy_search,
+        "finite_difference_search",
+        "rollouts, perturbations + 1, step, estimate)",
+        "rollouts, perturbations, step, estimate)",
+    )
+    monkeypatch.setattr(policy_search, "finite_difference_search", search)
+    caught("power-improves-return")
+
+
 def test_movement_primitive_forcing_scaled_by_goal_plus_start(monkeypatch, caught, rewritten):
     """The forcing term scaled by g + y0 for g - y0: invisible on the PoWER task (y0 = 0) and
     in the linear response (built by the same integrator), seen by the state-space recursion
