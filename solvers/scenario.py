@@ -57,7 +57,9 @@ __all__ = [
 class ScenarioProblem:
     """A scenario LP family: ``d`` variables, objective ``c``, bounds, a sampler of ``N``
     scenarios returning ``(A, b, group)`` (rows ``A x <= b``, ``group[r]`` = scenario of row
-    ``r``), and the exact violation probability ``violation(x)``."""
+    ``r``), and the exact violation probability ``violation(x)``; where that is computed by
+    more than a closed form, ``reference_violation(x)`` is a second, independent computation
+    and a proven bound on how far it may be from the exact value, ``(value, bound)``."""
 
     name: str
     d: int
@@ -66,6 +68,7 @@ class ScenarioProblem:
     sample: object
     violation: object
     fully_supported: bool = True
+    reference_violation: object = None
 
 
 def threshold_problem():
@@ -142,11 +145,44 @@ def chebyshev_problem(d):
     def violation(z):
         return _chebyshev_violation(z[:q], z[q])
 
+    def reference_violation(z):
+        return chebyshev_violation_by_panels(z[:q], z[q])
+
     c = np.zeros(d)
     c[-1] = 1.0
     return ScenarioProblem(
-        f"chebyshev-{d}", d, c, [(None, None)] * q + [(0, None)], sample, violation
+        f"chebyshev-{d}",
+        d,
+        c,
+        [(None, None)] * q + [(0, None)],
+        sample,
+        violation,
+        reference_violation=reference_violation,
     )
+
+
+CHEBYSHEV_REFERENCE_PANELS = 20_000
+
+
+def chebyshev_violation_by_panels(coef, t, panels=CHEBYSHEV_REFERENCE_PANELS):
+    r"""The Chebyshev violation probability by ``panels`` equal panels (no breakpoints), and a
+    proven bound on its error: ``(value, bound)``.
+
+    The integrand :math:`f = 1 - 	ext{covered}/2` is a polynomial of degree at most
+    :math:`q - 1 \le 31` on every panel without a kink, where 16-point Gauss-Legendre is exact;
+    it is Lipschitz with constant :math:`L = \max|p'| \le \sum_k k|c_k|`, so on a panel of width
+    :math:`h` that holds a kink both the integral and the rule (positive weights summing to
+    :math:`h`) lie within :math:`Lh^2` of :math:`h f(x_m)`: an error of at most :math:`2Lh^2`.
+    A kink is a root of :math:`p \pm t \mp 1` in :math:`(-1, 1)`, at most :math:`4(q - 1)` of
+    them, each in at most two panels; with the normalisation by 2 the error is at most
+    :math:`8(q - 1)Lh^2`, plus the round-off of summing :math:`16\,	ext{panels}` terms,
+    :math:`32\,	ext{panels}\,u`."""
+    coef = np.asarray(coef, dtype=float)
+    q = coef.size
+    h = 2.0 / panels
+    lipschitz = float(np.abs(np.arange(q) * coef).sum())
+    bound = 8 * max(q - 1, 1) * lipschitz * h**2 + 32 * panels * np.finfo(float).eps / 2
+    return _chebyshev_violation(coef, t, panels=panels), bound
 
 
 @dataclass(frozen=True)

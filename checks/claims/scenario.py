@@ -94,13 +94,44 @@ def _two_sided(lower, upper, value):
     return min(1 - lower / value, upper / value - 1)
 
 
+REFERENCE_POINTS = 4
+
+
+def violation_against_reference(problem, seed, points=REFERENCE_POINTS):
+    r"""Where a family's exact violation probability is computed by more than a closed form
+    (the Chebyshev fit's breakpoint quadrature), that computation at ``points`` random
+    solutions (coefficients :math:`N(0, 0.25)`, :math:`t \sim U(0.05, 0.5)`) against the
+    family's independent ``reference_violation`` (equal panels without breakpoints, with its
+    proven error bound; :func:`solvers.scenario.chebyshev_violation_by_panels`), allowing also
+    the breakpoint rule's own round-off (:math:`10^3u`: a few hundred terms). The statistical
+    parts cannot see a wrong probability of the size a missing breakpoint makes (about
+    :math:`10^{-4}`); this part does. 1 for a family without a reference."""
+    if problem.reference_violation is None:
+        return 1.0
+    rng = np.random.default_rng(seed)
+    worst = 1.0
+    for _ in range(points):
+        z = np.append(rng.normal(scale=0.5, size=problem.d - 1), rng.uniform(0.05, 0.5))
+        value, bound = problem.reference_violation(z)
+        error = abs(problem.violation(z) - value)
+        worst = min(worst, within(error, bound + 1e3 * np.finfo(float).eps / 2))
+    return worst
+
+
 def _per_family(instance, evaluate_one):
     """Evaluate every family of the trial at level ``alpha / (number of families)``; the margin
-    is the worst family's, the quantities are listed per family."""
+    is the worst family's, each family's margin including its exact violation probability
+    against an independent computation (:func:`violation_against_reference`); the quantities
+    are listed per family."""
     rows = []
     for spec in instance["families"]:
         alpha = instance["alpha"] / len(instance["families"])
-        rows.append(evaluate_one({**spec, "alpha": alpha}))
+        row = evaluate_one({**spec, "alpha": alpha})
+        row["violation_against_reference"] = violation_against_reference(
+            spec["problem"], spec["seed"]
+        )
+        row["margin"] = min(row["margin"], row["violation_against_reference"])
+        rows.append(row)
     worst = min(rows, key=lambda row: row["margin"])
     return worst["margin"], {
         "worst_family": worst["problem"],

@@ -114,3 +114,31 @@ def test_one_sided_median_bound_at_half_its_level(monkeypatch, caught, rewritten
     planted = rewritten(theory.bounds, "median_lower_bound", "(x, 2 * alpha)", "(x, alpha)")
     monkeypatch.setattr(theory.bounds, "median_lower_bound", planted)
     caught("bound-formulas-match-exact-computation")
+
+
+@pytest.mark.parametrize(
+    "claim_id",
+    [
+        "scenario-calafiore-campi",
+        "scenario-expected-violation",
+        "scenario-campi-garatti-tail",
+        "scenario-fully-supported-beta",
+    ],
+)
+def test_chebyshev_quadrature_missing_a_breakpoint(monkeypatch, caught, rewritten, claim_id):
+    """One of the four families of kinks (p - t = 1) left out of the breakpoints: the
+    Gauss-Legendre rule then straddles a kink, a probability off by about 1e-4, which no
+    frequency over a few hundred solves can see."""
+    import solvers.scenario
+
+    monkeypatch.setattr(
+        solvers.scenario,
+        "_chebyshev_violation",
+        rewritten(
+            solvers.scenario,
+            "_chebyshev_violation",
+            "for shift in (t - 1.0, -t + 1.0, t + 1.0, -t - 1.0):",
+            "for shift in (-t + 1.0, t + 1.0, -t - 1.0):",
+        ),
+    )
+    caught(claim_id)
