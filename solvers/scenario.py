@@ -168,15 +168,15 @@ def chebyshev_violation_by_panels(coef, t, panels=CHEBYSHEV_REFERENCE_PANELS):
     r"""The Chebyshev violation probability by ``panels`` equal panels (no breakpoints), and a
     proven bound on its error: ``(value, bound)``.
 
-    The integrand :math:`f = 1 - 	ext{covered}/2` is a polynomial of degree at most
+    The integrand :math:`f = 1 - \text{covered}/2` is a polynomial of degree at most
     :math:`q - 1 \le 31` on every panel without a kink, where 16-point Gauss-Legendre is exact;
     it is Lipschitz with constant :math:`L = \max|p'| \le \sum_k k|c_k|`, so on a panel of width
     :math:`h` that holds a kink both the integral and the rule (positive weights summing to
     :math:`h`) lie within :math:`Lh^2` of :math:`h f(x_m)`: an error of at most :math:`2Lh^2`.
     A kink is a root of :math:`p \pm t \mp 1` in :math:`(-1, 1)`, at most :math:`4(q - 1)` of
     them, each in at most two panels; with the normalisation by 2 the error is at most
-    :math:`8(q - 1)Lh^2`, plus the round-off of summing :math:`16\,	ext{panels}` terms,
-    :math:`32\,	ext{panels}\,u`."""
+    :math:`8(q - 1)Lh^2`, plus the round-off of summing :math:`16\,\text{panels}` terms,
+    :math:`32\,\text{panels}\,u`."""
     coef = np.asarray(coef, dtype=float)
     q = coef.size
     h = 2.0 / panels

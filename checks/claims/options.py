@@ -91,18 +91,14 @@ SMDP_VI_TOL = 1e-10  # the accuracy asked of SMDP value iteration (its default t
 
 def smdp_promise(mdp, exact):
     r"""What SMDP value iteration at ``tol = SMDP_VI_TOL`` promises on ``mdp``: its stopping rule
-        gives :math:`\lVert V - V^*_O
-    Vert \le (	ext{residual}\cdot m + 2
-    ho)/(1 - m) \le
-            ext{tol} + 2
-    ho/(1-\gamma)`, the modulus :math:`m = \max_s E[\gamma^	au]` being at most
-        :math:`\gamma`, with :math:`
-    ho` a backup's round-off, :math:`(k + 2)u(|r| + |p||V|)` for
-        rows of :math:`k \le S` entries: at most :math:`2(S + 2)u\,	ext{scale}` with ``scale`` the
-        larger of 1, :math:`\max|V^*|` and :math:`\max|R|/(1-\gamma)` (which bound an option
-        model's reward and the values). So ``tol`` plus :math:`10 S\,arepsilon\,	ext{scale}/(1 -
-        \gamma)` (:math:`arepsilon = 2u`), computed from the model and the reference :math:`V^*`
-        alone, never from the answer under test (whose own certificate is held to it)."""
+    gives :math:`\lVert V - V^*_O\rVert \le (\text{residual}\cdot m + 2\rho)/(1 - m) \le
+    \text{tol} + 2\rho/(1-\gamma)`, the modulus :math:`m = \max_s E[\gamma^\tau]` being at most
+    :math:`\gamma`, with :math:`\rho` a backup's round-off, :math:`(k + 2)u(|r| + |p||V|)` for
+    rows of :math:`k \le S` entries: at most :math:`2(S + 2)u\,\text{scale}` with ``scale`` the
+    larger of 1, :math:`\max|V^*|` and :math:`\max|R|/(1-\gamma)` (which bound an option
+    model's reward and the values). So ``tol`` plus :math:`10 S\,\varepsilon\,\text{scale}/(1 -
+    \gamma)` (:math:`\varepsilon = 2u`), computed from the model and the reference :math:`V^*`
+    alone, never from the answer under test (whose own certificate is held to it)."""
     scale = max(1.0, float(np.abs(exact.V).max()), mdp.reward_bound / (1 - mdp.gamma))
     return SMDP_VI_TOL + 10 * mdp.n_states * np.finfo(float).eps * scale / (1 - mdp.gamma)
 
