@@ -198,15 +198,21 @@ def _format_margin(x):
     return "--" if x is None else f"{x:.3g}"
 
 
+def _id_width(ids):
+    """The id column's width: the longest id and a space (52 at least, as before)."""
+    return max([52, *(len(i) + 1 for i in ids)])
+
+
 def _print_summary(summaries, stream):
+    width = _id_width(s["id"] for s in summaries)
     print(
-        f"{'claim':<52}{'expect':<7}{'trials':>7}{'held':>6}{'failed':>7}"
+        f"{'claim':<{width}}{'expect':<7}{'trials':>7}{'held':>6}{'failed':>7}"
         f"{'worst margin':>14}{'worst trial':>12}{'seconds':>9}  verdict",
         file=stream,
     )
     for s in summaries:
         print(
-            f"{s['id']:<52}{s['expect']:<7}{s['trials']:>7}{s['held']:>6}{s['failed']:>7}"
+            f"{s['id']:<{width}}{s['expect']:<7}{s['trials']:>7}{s['held']:>6}{s['failed']:>7}"
             f"{_format_margin(s['worst_margin']):>14}"
             f"{'--' if s['worst_trial'] is None else s['worst_trial']:>12}"
             f"{s['seconds']:>9.2f}  {s['verdict']}"
@@ -239,8 +245,10 @@ def cmd_list(args):
         fields = ("id", "title", "expect", "family", "source")
         _emit_json({"version": VERSION, "claims": [{k: c[k] for k in fields} for c in claims]})
     else:
+        width = _id_width(c["id"] for c in claims) - 1
         for c in claims:
-            print(f"{c['id']:<52} {c['expect']:<6} {c['title']}")
+            print(f"{c['id']:<{width}} {c['expect']:<6} {c['title']}")
+        _print_unavailable(sys.stdout)
     return 0
 
 
@@ -362,7 +370,21 @@ def cmd_run(args):
     if isinstance(executed, int):
         return executed
     run_id, summaries = executed
+    if not args.ids and not args.json:
+        _print_unavailable(sys.stderr)
     return _finish_run(args, run_id, seed, budget, summaries)
+
+
+def _print_unavailable(stream):
+    """Name the claims that a missing optional dependency leaves out of the run and the list,
+    with the reason (one line each), so that no claim is left out silently."""
+    from checks.registry import unavailable_claims
+
+    missing = unavailable_claims()
+    if missing:
+        print(f"not run here ({len(missing)} claims need an optional dependency):", file=stream)
+        for claim_id, reason in missing.items():
+            print(f"  {claim_id}: {reason}", file=stream)
 
 
 def _execute(args, store, run_id, seed, budget, plan):

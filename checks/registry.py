@@ -12,9 +12,12 @@ import pkgutil
 
 from theory.errors import InvalidArgumentError
 
-__all__ = ["all_claims", "get_claim", "register"]
+__all__ = ["all_claims", "get_claim", "register", "unavailable_claims"]
 
 _extra = {}
+
+
+_unavailable = {}
 
 
 def _discover():
@@ -23,6 +26,7 @@ def _discover():
     found = {}
     for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{package.__name__}.{info.name}")
+        _unavailable.update(getattr(module, "UNAVAILABLE", {}))
         for claim in getattr(module, "CLAIMS", ()):
             if claim.id in found:
                 raise InvalidArgumentError(
@@ -43,6 +47,13 @@ def all_claims():
     if _cache is None:
         _cache = _discover()
     return list(_cache.values()) + list(_extra.values())
+
+
+def unavailable_claims():
+    """``{claim id: why it cannot run here}`` for the claims a module leaves unregistered
+    because an optional dependency is missing (its ``UNAVAILABLE``)."""
+    all_claims()
+    return dict(_unavailable)
 
 
 def register(claim):

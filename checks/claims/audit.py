@@ -13,16 +13,22 @@ parameter, a promise computed wrongly, a reference that is not :math:`V^*`) is c
 ``theorem-check run``, not only by ``theorem-check audit``. Each contract's trials, tolerance
 and teeth are those of the audit (``docs/audit.md``, ``tests/teeth/test_audit.py``).
 
+The adapters of other libraries whose solvers keep their promises (QuantEcon's five,
+mdptoolbox's policy iteration) are claims of the run too, when the library is installed
+(``pip install 'theorem-check[audit]'``): what they check is then the adapter, its conversion
+of the model and its reading of the answer, and a library release that broke a promise would
+show as a failure to look into. Without the library their claims are not registered;
+``UNAVAILABLE`` names them with the reason, which ``theorem-check list`` and ``run`` print.
+
 Left to ``theorem-check audit``: policy iteration's and policy evaluation's own contracts
 (they are the references the contracts measure against, so in the run they would compare a
 computation with itself; their certificates are held by the ``dynamic_programming`` claims),
-and other libraries' adapters (whether they keep their promises is a finding about them, not
-a theorem).
+and the solvers that miss a promise (a finding about them, not a theorem).
 """
 
 from __future__ import annotations
 
-from checks.audit.adapters import ADAPTERS
+from checks.audit.adapters import ADAPTERS, available_adapters
 from checks.audit.contracts import audit_claim, contracts_for
 
 # the references themselves (policy iteration is V*'s reference, FiniteMDP.evaluate V^pi's):
@@ -33,9 +39,32 @@ OWN_ADAPTERS = tuple(
     for name, spec in ADAPTERS.items()
     if spec["library"] == "theorem-check" and name not in SAME_AS_REFERENCE
 )
+# Other libraries' solvers that keep their documented promises (docs/audit.md: every trial of
+# `theorem-check audit --all` at the standard and thorough budgets, seeds 0, 1 and 2): their
+# contracts hold, so in the run they are claims on the adapters themselves, which convert the
+# model, call the library and read its answer. Those that miss a promise (mdptoolbox's value
+# iteration, modified PI and LP) or end some solves without one (cvxopt) stay in the audit, and
+# so does scipy.linprog: on the audit's models (values >= 0) a planted adapter bug, the free
+# bounds dropped for linprog's default x >= 0, changes no answer, so no claim of it could fail.
+KEPT_PROMISES = (
+    "quantecon.vi",
+    "quantecon.pi",
+    "quantecon.mpi",
+    "quantecon.lp",
+    "quantecon.evaluate",
+    "pymdptoolbox.policy_iteration",
+    "hiive.policy_iteration",
+)
+_AVAILABLE = available_adapters()
+UNAVAILABLE = {
+    f"{contract}@{name}": _AVAILABLE[name]
+    for name in KEPT_PROMISES
+    if _AVAILABLE[name] is not None
+    for contract in contracts_for(ADAPTERS[name]["kind"])
+}
 
 CLAIMS = [
     audit_claim(f"{contract}@{name}")
-    for name in OWN_ADAPTERS
+    for name in OWN_ADAPTERS + tuple(n for n in KEPT_PROMISES if _AVAILABLE[n] is None)
     for contract in contracts_for(ADAPTERS[name]["kind"])
 ]

@@ -161,3 +161,59 @@ def test_every_contract_has_a_teeth_test():
 
     source = pathlib.Path(__file__).read_text()
     assert all(f'"{contract}@' in source for contract in CONTRACTS)
+
+
+QUANTECON_CLAIMS = [
+    "value-within-promise@quantecon.vi",
+    "policy-within-promise@quantecon.vi",
+    "value-within-promise@quantecon.pi",
+    "policy-within-promise@quantecon.pi",
+    "value-within-promise@quantecon.mpi",
+    "policy-within-promise@quantecon.mpi",
+    "value-within-promise@quantecon.lp",
+    "policy-within-promise@quantecon.lp",
+    "evaluation-within-promise@quantecon.evaluate",
+]
+MDPTOOLBOX_CLAIMS = [
+    "value-within-promise@pymdptoolbox.policy_iteration",
+    "policy-within-promise@pymdptoolbox.policy_iteration",
+    "value-within-promise@hiive.policy_iteration",
+    "policy-within-promise@hiive.policy_iteration",
+]
+
+
+@pytest.mark.parametrize("claim_id", QUANTECON_CLAIMS)
+def test_quantecon_adapter_passing_rewards_as_costs(caught, monkeypatch, rewritten, claim_id):
+    """The adapter hands QuantEcon the rewards negated, as a cost-minimizing library would
+    want them: every solver and the evaluation answer for another model."""
+    pytest.importorskip("quantecon")
+    import checks.audit.adapters as adapters
+
+    monkeypatch.setattr(
+        adapters,
+        "_quantecon_ddp",
+        rewritten(
+            adapters,
+            "_quantecon_ddp",
+            "DiscreteDP(R_rows, Q, mdp.gamma, s, a)",
+            "DiscreteDP(-R_rows, Q, mdp.gamma, s, a)",
+        ),
+    )
+    caught(claim_id)
+
+
+@pytest.mark.parametrize("claim_id", MDPTOOLBOX_CLAIMS)
+def test_mdptoolbox_adapter_with_the_actions_reversed(caught, monkeypatch, rewritten, claim_id):
+    """The dense (A, S, S) transitions handed over with the actions in reverse order and the
+    rewards not: each action's rewards paired with another action's transitions."""
+    pytest.importorskip(
+        "mdptoolbox" if claim_id.endswith("pymdptoolbox.policy_iteration") else "hiive"
+    )
+    import checks.audit.adapters as adapters
+
+    monkeypatch.setattr(
+        adapters,
+        "_mdptoolbox_model",
+        rewritten(adapters, "_mdptoolbox_model", "return P, R", "return P[::-1], R"),
+    )
+    caught(claim_id)
