@@ -3,8 +3,10 @@ claim modules (which load scipy, CVXPY and CasADi: about 1.5 s) when nothing cha
 
 The catalogue is built from the registry and cached as JSON in the user's cache directory
 (``$XDG_CACHE_HOME/theorem-check`` or ``~/.cache/theorem-check``), under a key that hashes the
-version and every source file of ``checks``, ``solvers`` and ``theory`` (and the
-bibliography): an edit anywhere rebuilds it, so it is never stale. A cache that cannot be
+version, every source file of ``checks``, ``solvers`` and ``theory`` (and the
+bibliography) and which of the ``audit`` extra's libraries are installed (they decide which
+claims exist): an edit anywhere, or an install, rebuilds it, so it is never stale. The claims
+a missing library leaves out are cached beside it (:func:`unavailable`). A cache that cannot be
 written (a read-only home) only costs the import.
 """
 
@@ -18,17 +20,24 @@ import tempfile
 
 from checks import __version__ as VERSION
 
-__all__ = ["catalogue", "entry"]
+__all__ = ["catalogue", "entry", "unavailable"]
 
 _PACKAGES = ("checks", "solvers", "theory")
 _SUFFIXES = (".py", ".bib", ".j2")
+# the audit extra's libraries (checks.audit.adapters._IMPORTS): which of them are installed
+# decides which claims exist (checks.claims.audit), so it is part of the key
+_OPTIONAL_MODULES = ("quantecon", "mdptoolbox", "hiive", "cvxopt")
 
 
 def _source_key():
+    import importlib.util
+
     from checks.bibliography import _path as bibliography_path
 
     root = pathlib.Path(__file__).resolve().parents[1]
     digest = hashlib.sha256(VERSION.encode())
+    for module in _OPTIONAL_MODULES:
+        digest.update(f"{module}={importlib.util.find_spec(module) is not None}".encode())
     for package in _PACKAGES:
         for path in sorted((root / package).rglob("*")):
             if path.suffix in _SUFFIXES and path.is_file():
@@ -79,26 +88,45 @@ def catalogue():
 
     Read from the cache unless this process has loaded the registry already (then building it
     is cheap, and claims registered at run time are included)."""
+    return _cached("catalogue")
+
+
+def unavailable():
+    """``{claim id: reason}`` for the claims a missing optional dependency leaves out
+    (:func:`checks.registry.unavailable_claims`), cached with the catalogue."""
+    return _cached("unavailable")
+
+
+def _built():
+    from checks.registry import unavailable_claims
+
+    return {"catalogue": _build(), "unavailable": unavailable_claims()}
+
+
+def _cached(name):
+    """One of the cached files, both built and written together on a miss (building either
+    loads the registry, which would leave the other unwritten)."""
     from checks import registry
 
     if registry.loaded():
-        return _build()
-    path = _cache_dir() / f"catalogue-{_source_key()}.json"
+        return _built()[name]
+    key = _source_key()
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads((_cache_dir() / f"{name}-{key}.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         pass
-    entries = _build()
+    built = _built()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(
-            "w", dir=path.parent, suffix=".tmp", delete=False, encoding="utf-8"
-        ) as fh:
-            json.dump(entries, fh)
-        os.replace(fh.name, path)
+        _cache_dir().mkdir(parents=True, exist_ok=True)
+        for part, value in built.items():
+            with tempfile.NamedTemporaryFile(
+                "w", dir=_cache_dir(), suffix=".tmp", delete=False, encoding="utf-8"
+            ) as fh:
+                json.dump(value, fh)
+            os.replace(fh.name, _cache_dir() / f"{part}-{key}.json")
     except OSError:
         pass
-    return entries
+    return built[name]
 
 
 def entry(claim_id):

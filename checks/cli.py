@@ -378,9 +378,9 @@ def cmd_run(args):
 def _print_unavailable(stream):
     """Name the claims that a missing optional dependency leaves out of the run and the list,
     with the reason (one line each), so that no claim is left out silently."""
-    from checks.registry import unavailable_claims
+    from checks.catalogue import unavailable
 
-    missing = unavailable_claims()
+    missing = unavailable()
     if missing:
         print(f"not run here ({len(missing)} claims need an optional dependency):", file=stream)
         for claim_id, reason in missing.items():
