@@ -44,8 +44,8 @@ OWN_ADAPTERS = tuple(
 # contracts hold, so in the run they are claims on the adapters themselves, which convert the
 # model, call the library and read its answer. Those that miss a promise (mdptoolbox's value
 # iteration, modified PI and LP) or end some solves without one (cvxopt) stay in the audit, and
-# so does scipy.linprog: on the audit's models (values >= 0) a planted adapter bug, the free
-# bounds dropped for linprog's default x >= 0, changes no answer, so no claim of it could fail.
+# so does scipy.linprog: the audit's quick and standard models have no negative value, so the
+# planted adapter bug (the free bounds dropped for linprog's default x >= 0) changes no answer.
 KEPT_PROMISES = (
     "quantecon.vi",
     "quantecon.pi",
