@@ -1513,8 +1513,9 @@ def sample_lqr_estimation(rng, alpha=LQR_SAMPLE_LEVEL / 12):
     r"""An LQR and a start gain as for ``natural-gradient-lqr``, with 2 or 3 states and a
     correlated start distribution :math:`x_0 \sim N(0, \Sigma_0)`, :math:`\Sigma_0 = CC^\top/n
     + 0.1I` (so that the episodes' start is drawn through a non-symmetric factor, which a
-    transposition would change, and which the identity would not), the seeds of the independent
-    runs, and the trial's level."""
+    transposition would change, and which the identity would not), a policy noise
+    :math:`\sigma \in \{0.1, 0.5\}` (at :math:`\sigma = 1` a score that lost its
+    :math:`1/\sigma` is right), the seeds of the independent runs, and the trial's level."""
     from theory.lqr import LQR
 
     instance = sample_lqr(rng, n_states=int(rng.integers(2, 4)))
@@ -1527,7 +1528,7 @@ def sample_lqr_estimation(rng, alpha=LQR_SAMPLE_LEVEL / 12):
         lqr.Q,
         lqr.R,
         gamma=lqr.gamma,
-        sigma=lqr.sigma,
+        sigma=float(rng.choice([0.1, 0.5])),
         initial_covariance=C @ C.T / n + 0.1 * np.eye(n),
         noise_covariance=lqr.noise_covariance,
     )

@@ -103,7 +103,9 @@ def test_step_claims_on_drawn_matrices(case):
         "alpha": base["alpha"],
     }
     assert step_claims.newton_affine_margin({**instance, "A": A}).margin >= 0
-    assert step_claims.gradient_mismatch_margin({**instance, "A": Q}).margin >= 0
+    assert (
+        step_claims.gradient_mismatch_margin({**instance, "A": Q, "orthogonal": True}).margin >= 0
+    )
 
 
 @given(st.integers(2, 6).flatmap(lambda n: st.tuples(S_spd(n), st.integers(0, 2**31 - 1))))
