@@ -880,6 +880,29 @@ def lqr_figures(records, directory):
     )
 
 
+def _policy_kl_gap(theta):
+    r""":func:`solvers.policy_gradient.policy_kl` against its definition
+    :math:`\sum_s w_s\sum_a p_{sa}\log(p_{sa}/q_{sa})`, computed with SciPy's ``softmax``
+    and ``log_softmax``, from logits ``theta`` to ``theta + 1`` in the first action of every
+    state with weights ``(1, 2, ...)/sum``: ``1 - gap/tol`` with ``tol`` :math:`16(SA + 4)u`
+    times :math:`1 + \sum_s w_s\sum_a p_{sa}(|\log p_{sa}| + |\log q_{sa}|)` (a sum of
+    :math:`SA` products of terms computed to a few ulps each)."""
+    from scipy.special import log_softmax, softmax
+
+    from solvers.policy_gradient import policy_kl
+
+    theta = np.asarray(theta, dtype=float)
+    other = theta.copy()
+    other[:, 0] += 1.0
+    S, A = theta.shape
+    weights = np.arange(1.0, S + 1) / np.arange(1.0, S + 1).sum()
+    p, log_p, log_q = softmax(theta, axis=1), log_softmax(theta, axis=1), log_softmax(other, axis=1)
+    reference = float(weights @ (p * (log_p - log_q)).sum(axis=1))
+    scale = 1 + float(weights @ (p * (np.abs(log_p) + np.abs(log_q))).sum(axis=1))
+    gap = abs(policy_kl(theta, other, weights) - reference)
+    return within(gap, 16 * (S * A + 4) * UNIT_ROUNDOFF * scale)
+
+
 def plateau_margin(instance):
     r"""On the two-state plateau (:func:`theory.examples.plateau_pair`, start state 0, from a
     start that almost always stays in state 0 and leaves state 1), exact ascent along the
@@ -909,7 +932,9 @@ def plateau_margin(instance):
     Each start's optimum is computed twice, by the closed form and by policy iteration, and
     must agree within the iteration's certificate plus round-off; natural ascent must arrive
     within ``PLATEAU_NATURAL_MAX_ITER`` steps (a start it does not is a failed part, and its
-    ratio counts as 0).
+    ratio counts as 0). Both directions' steps are sized by the same KL
+    (:func:`solvers.policy_gradient.policy_kl`), so a wrong KL would change both alike; part
+    ``policy_kl_definition`` holds it to its definition (:func:`_policy_kl_gap`).
     """
     from solvers.policy_gradient import softmax_ascent
     from theory.bounds import clopper_pearson, median_upper_bound
@@ -960,7 +985,11 @@ def plateau_margin(instance):
         runs.append(
             (start, natural.objectives / V_star[0], vanilla.objectives / V_star[0], vanilla.stalled)
         )
-    parts = {"optimum_two_ways": min(agreement), "natural_arrives": 1.0 if all_arrived else -1.0}
+    parts = {
+        "optimum_two_ways": min(agreement),
+        "natural_arrives": 1.0 if all_arrived else -1.0,
+        "policy_kl_definition": _policy_kl_gap(instance["starts"][0]["theta"]),
+    }
     quantities = {"starts": len(instance["starts"])}
     if ratios:
         upper = median_upper_bound(ratios, instance["alpha"])

@@ -308,6 +308,24 @@ def test_finite_differences_not_counting_its_reference_rollout(monkeypatch, caug
     caught("power-improves-return")
 
 
+def test_log_softmax_with_the_normalizer_added(monkeypatch, caught, rewritten):
+    """log pi = shifted + log sum exp: the KL that sizes every step of both directions is
+    wrong alike, so the natural-over-vanilla ratio hides it; the KL's definition does not."""
+    import solvers.policy_gradient as pg
+
+    monkeypatch.setattr(
+        pg,
+        "_log_softmax",
+        rewritten(
+            pg,
+            "_log_softmax",
+            "return shifted - np.log(",
+            "return shifted + np.log(",
+        ),
+    )
+    caught("natural-gradient-escapes-plateau")
+
+
 def test_movement_primitive_forcing_scaled_by_goal_plus_start(monkeypatch, caught, rewritten):
     """The forcing term scaled by g + y0 for g - y0: invisible on the PoWER task (y0 = 0) and
     in the linear response (built by the same integrator), seen by the state-space recursion
