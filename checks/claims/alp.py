@@ -333,6 +333,33 @@ def _fit_error(V, Phi, theta, weights=None):
     return float((residual if weights is None else weights * residual).max())
 
 
+def _fit_is_best(V, Phi, fit, weights=None):
+    r"""Part ``fit_is_best``: the fit's recomputed error against a fit found another way.
+
+    :func:`solvers.alp.best_linf_fit` writes the epigraph LP itself; CVXPY's ``norm_inf``
+    canonicalizes the same minimization on its own and Clarabel solves it. Its error,
+    recomputed from its :math:`\theta`, is an upper bound on the minimum, so if the project's
+    fit is optimal within what an LP backend promises (``LP_ACCURACY`` of the weighted values'
+    scale), its error exceeds that bound by at most the promise plus the rounding of both
+    recomputations. A bound that holds whatever the fit reports: a fit of the wrong program
+    (its weights lost on one side of the LP) is feasible, so only a comparison of optima sees
+    it (it loosened the right side by 0.05 to 147 on every quick trial, and passed before)."""
+    import cvxpy as cp
+
+    w = np.ones(V.size) if weights is None else weights
+    theta = cp.Variable(Phi.shape[1])
+    problem = cp.Problem(cp.Minimize(cp.norm_inf(cp.multiply(w, V - Phi @ theta))))
+    problem.solve(solver="CLARABEL")
+    if problem.status != cp.OPTIMAL:
+        raise RuntimeError(f"the independent sup-norm fit (CVXPY/Clarabel) ended {problem.status}")
+    other = _fit_error(V, Phi, theta.value, weights)
+    scale = max(1.0, float((w * np.abs(V)).max()))
+    roundoff = float(w.max()) * (
+        _fit_roundoff(V, Phi, fit.theta) + _fit_roundoff(V, Phi, theta.value)
+    )
+    return within(_fit_error(V, Phi, fit.theta, weights) - other, LP_ACCURACY * scale + roundoff)
+
+
 def _fit_roundoff(V, Phi, theta):
     r"""Two evaluations of the same residual norm differ by at most the rounding of
     :math:`\Phi\theta` (``K`` products and sums) and of the subtraction, twice."""
@@ -354,7 +381,8 @@ def dfvr_bound_margin(instance):
     recomputed from its :math:`\theta`, so it is an upper bound on the minimum whatever the fit
     reports: the check is conservative only through the LP's optimality gap, added as slack);
     the norm the fit reports must equal that recomputation within round-off, a part of its
-    own (a misreported norm once went unnoticed). The left side is
+    own (a misreported norm once went unnoticed), and the fit must be as good as one found
+    another way (:func:`_fit_is_best`). The left side is
     measured at the ALP's solution made feasible, with its slack (feasible objective less the
     dual bound, :func:`_feasible_bracket`); both sides move by at most
     :math:`b` (resp. :math:`2b/(1-\gamma)`) with the error :math:`b` of :math:`V^*`. Reports
@@ -377,6 +405,7 @@ def dfvr_bound_margin(instance):
         reported_fit_error=within(
             abs(fit.error - fit_error), _fit_roundoff(exact.V, Phi, fit.theta)
         ),
+        fit_is_best=_fit_is_best(exact.V, Phi, fit),
         **_promises(mdp, alp, exact, optimality_slack=optimality_slack + fit.lp_result.duality_gap),
     )
     return Outcome(
@@ -542,7 +571,8 @@ def lyapunov_bound_margin(instance):
 
     :math:`\psi` is drawn as :math:`\Phi v` near the constant function (step halved until
     :math:`\psi > 0` and :math:`\beta < 1`); slacks as in ``alp-de-farias-van-roy-bound``, held
-    to their promises.
+    to their promises; the weighted fit must be as good as one found another way
+    (:func:`_fit_is_best`).
     """
     mdp, Phi, c = instance["mdp"], instance["Phi"], instance["c"]
     alp, exact = _solve(instance)
@@ -556,6 +586,7 @@ def lyapunov_bound_margin(instance):
     rhs_slack = factor * (exact.value_error_bound / psi.min() + fit.lp_result.duality_gap)
     margin, parts = margin_parts(
         statement=_bound_margin(lhs, rhs, lhs_slack, rhs_slack, value_scale(mdp)),
+        fit_is_best=_fit_is_best(exact.V, Phi, fit, weights=1.0 / psi),
         **_promises(mdp, alp, exact, optimality_slack=optimality_slack + fit.lp_result.duality_gap),
     )
     return Outcome(

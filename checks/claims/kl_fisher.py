@@ -206,6 +206,9 @@ def bernoulli_margin(instance):
       :math:`\cos^2` for :math:`\sin^2` shows only here);
     * the KL is one number in the three parameterizations (invariance), and
       :class:`theory.divergence.Bernoulli` returns it in each;
+    * at a deterministic :math:`p_t` (mean 0 or 1, :math:`\varphi = 0` or :math:`\pi/2`) the
+      family's KL is :math:`-\log(1-q)` or :math:`-\log q` (the term :math:`0\log 0` skipped,
+      a branch no interior draw reaches);
     * the Fisher values are the lecture's :math:`1/(p(1-p))`, :math:`p(1-p)` and 4, and
       :class:`theory.divergence.Bernoulli` returns them.
 
@@ -220,7 +223,8 @@ def bernoulli_margin(instance):
     :math:`\tau = 10u(1 + \sum|\log|) + \delta_{map}(p|\partial_p| + q|\partial_q|)`, twice
     that for a difference of two computations. Fisher values: relative :math:`20u(1 +
     |\mathrm{logit}\,p|)` (the square of a derivative of the log-density, plus the maps).
-    Margin: the worst :math:`1 - \text{difference}/\text{tolerance}`.
+    Margin: the worst :math:`1 - \text{difference}/\text{tolerance}` (-1 for a KL at a vertex
+    that is not finite).
     """
     p, q = instance["p"], instance["q"]
     logit = abs(np.log(p) - np.log1p(-p))
@@ -251,6 +255,21 @@ def bernoulli_margin(instance):
         ratios[f"fisher_{name}"] = abs(fisher - G) / (G * tol_fisher)
         family_G = family.fisher(np.array([t1]))[0, 0]
         ratios[f"fisher_family_{name}"] = abs(family_G - G) / (G * tol_fisher)
+    for name, vertex, kl_vertex in (
+        ("mean", 0.0, -np.log1p(-q)),
+        ("mean", 1.0, -np.log(q)),
+        ("sin2", 0.0, -np.log1p(-q)),
+        ("sin2", np.pi / 2, -np.log(q)),
+    ):
+        # a deterministic p_t: one term of the KL is 0 log 0 = 0 and must be skipped
+        family = Bernoulli(name)
+        to_parameter = _BERNOULLI_LOG_DENSITIES[name][2]
+        kl = family.kl(np.array([vertex]), np.array([float(to_parameter(q))]))
+        # a NaN or infinite KL where a finite one is due is a wrong answer of unmeasurable
+        # size: ratio 2, margin -1 (a non-finite margin would make the trial an error)
+        ratios[f"kl_vertex_{name}_{vertex:g}"] = (
+            abs(kl - kl_vertex) / tol_kl if np.isfinite(kl) else 2.0
+        )
     worst = max(ratios, key=ratios.get)
     return Outcome(
         margin=1 - ratios[worst],

@@ -104,3 +104,20 @@ def test_best_linf_fit_reporting_its_norm_doubled(monkeypatch, caught):
 
     monkeypatch.setattr(alp_claims, "best_linf_fit", fit)
     caught("alp-de-farias-van-roy-bound")
+
+
+def test_weighted_fit_that_drops_its_weights(monkeypatch, caught):
+    """The Lyapunov bound's fit computed without its weights ``1/psi`` (an adapter that drops a
+    parameter): a feasible fit of another program, whose error, recomputed honestly from its
+    theta, only loosens the bound's right side. The claim compares it with a fit found by
+    CVXPY (part ``fit_is_best``; the mutant with ``-V`` for ``-w V`` in the LP's lower rows is
+    caught the same way)."""
+    import checks.claims.alp as alp_claims
+
+    original = alp_claims.best_linf_fit
+
+    def unweighted(V, Phi, weights=None, **kwargs):
+        return original(V, Phi, **kwargs)
+
+    monkeypatch.setattr(alp_claims, "best_linf_fit", unweighted)
+    caught("alp-lyapunov-bound")

@@ -187,3 +187,22 @@ def test_natural_gradient_step_with_a_bug_both_parameterizations_share(
         rewritten(solvers.steps, "natural_gradient_step", old, new),
     )
     caught("natural-gradient-reparam-invariant")
+
+
+def test_bernoulli_kl_without_its_zero_log_zero_guard(monkeypatch, caught):
+    """The Bernoulli KL's second term evaluated at p = 1 too (``p <= 1`` for ``p < 1``):
+    ``0 * log 0`` becomes NaN at a deterministic distribution, which no interior draw reaches;
+    the claim evaluates the KL at the vertices."""
+    import checks.claims.kl_fisher as kl_claims
+
+    def kl(self, t1, t2):
+        p, q = self.mean(t1), self.mean(t2)
+        total = 0.0
+        if p > 0:
+            total += p * (np.log(p) - np.log(q))
+        if p <= 1:
+            total += (1 - p) * (np.log1p(-p) - np.log1p(-q))
+        return float(total)
+
+    monkeypatch.setattr(kl_claims.Bernoulli, "kl", kl)
+    caught("kl-bernoulli-reparam-invariant")
