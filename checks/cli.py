@@ -182,14 +182,14 @@ def _claim(claim_id):
         raise UsageError(str(exc)) from None
 
 
-def _open_store(path, *, readonly=False):
+def _open_store(path, *, readonly=False, create=True):
     from checks.store import ResultsStore
     from theory.errors import StoreError
 
-    if readonly and not os.path.exists(path):
+    if (readonly or not create) and not os.path.exists(path):
         raise UsageError(f"no results store at {path}; run `theorem-check run --store {path}`")
     try:
-        return ResultsStore(path, readonly=readonly)
+        return ResultsStore(path, readonly=readonly, create=create)
     except StoreError as exc:
         raise UsageError(str(exc)) from None
 
@@ -330,19 +330,30 @@ def _check_engine_options(args):
         raise UsageError("--scheduler is the address of a dask scheduler: use --engine dask")
 
 
-def cmd_run(args):
-    from checks.registry import all_claims
+def _planned_trials(ids, budget, trials):
+    """``{claim id: trials}`` for ``ids`` (every claim when empty) from the catalogue, which
+    needs no claim module: an unknown id is a usage error before any store is touched."""
+    from checks.catalogue import catalogue, entry
+    from theory.errors import InvalidArgumentError
 
+    try:
+        entries = [entry(i) for i in ids] if ids else catalogue()
+    except InvalidArgumentError as exc:
+        raise UsageError(str(exc)) from None
+    return {e["id"]: trials or e["trials"][budget] for e in entries}
+
+
+def cmd_run(args):
     _check_engine_options(args)
-    store = _open_store(args.store)
-    with store:
-        if args.resume:
+    if args.resume:
+        given = [name for name, bad in (("IDS", args.ids), ("--trials", args.trials)) if bad]
+        if given:
+            raise UsageError(f"--resume continues the stored run; do not pass {given}")
+        store = _open_store(args.store, create=False)
+        with store:
             run = store.run()
             if run is None:
                 raise UsageError(f"--resume: the store {args.store} has no run to resume")
-            given = [name for name, bad in (("IDS", args.ids), ("--trials", args.trials)) if bad]
-            if given:
-                raise UsageError(f"--resume continues the stored run; do not pass {given}")
             run_id, seed, budget, plan = run["run_id"], run["seed"], run["budget"], run["plan"]
             differ = [
                 f"{name} {given} (the stored run has {stored})"
@@ -356,17 +367,18 @@ def cmd_run(args):
                 raise UsageError(
                     f"--resume continues run {run_id} of {args.store}: {'; '.join(differ)}"
                 )
-            for claim_id in plan:
-                _claim(claim_id)
-        else:
-            claims = [_claim(i) for i in args.ids] if args.ids else all_claims()
-            seed = 0 if args.seed is None else args.seed
-            budget = args.budget or "quick"
-            plan = {c.id: args.trials or c.trials[budget] for c in claims}
-            # the run is created with its first trial, once the engine is known to work: a
-            # failed engine start leaves no empty run behind
-            run_id = None
-        executed = _execute(args, store, run_id, seed, budget, plan)
+            _planned_trials(list(plan), budget, None)  # every stored id still exists
+            executed = _execute(args, store, run_id, seed, budget, plan, created=False)
+    else:
+        seed = 0 if args.seed is None else args.seed
+        budget = args.budget or "quick"
+        plan = _planned_trials(args.ids, budget, args.trials)
+        store = _open_store(args.store)
+        with store:
+            # the command's first write, before any solver is imported: a kill from here on
+            # leaves this run for --resume to find
+            run_id = store.new_run(version=VERSION, seed=seed, budget=budget, plan=plan)
+            executed = _execute(args, store, run_id, seed, budget, plan, created=True)
     if isinstance(executed, int):
         return executed
     run_id, summaries = executed
@@ -387,17 +399,18 @@ def _print_unavailable(stream):
             print(f"  {claim_id}: {reason}", file=stream)
 
 
-def _execute(args, store, run_id, seed, budget, plan):
-    """Run the trials of ``plan`` not yet in ``run_id`` (``None``: a new run, created with its
-    first trial), storing each as it finishes. Returns ``(run_id, summaries)``, or the exit
-    code of an interrupted run."""
+def _execute(args, store, run_id, seed, budget, plan, *, created):
+    """Run the trials of ``plan`` not yet stored in ``run_id``, storing each as it finishes.
+    Returns ``(run_id, summaries)``, or the exit code of an interrupted run. A run
+    ``created`` by this command that stored nothing when its engine failed to start is
+    removed."""
     from checks.runner import run_trials
     from theory.errors import InvalidArgumentError
 
     workers = 1 if args.workers is None else args.workers
-    done = store.done(run_id) if run_id is not None else set()
+    done = store.done(run_id)
     tasks = [(cid, t) for cid, n in plan.items() for t in range(n) if (cid, t) not in done]
-    bar = _progress(len(tasks), disable=args.json or not sys.stderr.isatty())
+    bar = _progress(tasks, quiet=args.json)
     if tasks:
         bar.set_postfix_str(tasks[0][0])
     try:
@@ -410,19 +423,14 @@ def _execute(args, store, run_id, seed, budget, plan):
             scheduler=args.scheduler,
             plan=plan,
         ):
-            if run_id is None:
-                run_id = store.new_run(version=VERSION, seed=seed, budget=budget, plan=plan)
             store.add_trial(run_id, record)
-            bar.update(1)
+            bar.update(1, record)
             # the claim the next trial belongs to (in task order, which the serial engine
             # follows; the parallel engines run several claims at once)
             if bar.n < len(tasks):
                 bar.set_postfix_str(tasks[bar.n][0])
     except KeyboardInterrupt:
         bar.close()
-        if run_id is None:
-            print("interrupted before any trial finished: nothing stored", file=sys.stderr)
-            return 130
         stored = len(store.done(run_id))
         print(
             f"interrupted: {stored} trials of run {run_id} are stored in {args.store}; "
@@ -430,15 +438,16 @@ def _execute(args, store, run_id, seed, budget, plan):
             file=sys.stderr,
         )
         return 130
-    except ImportError as exc:
-        raise UsageError(
-            f"--engine {args.engine} needs {exc.name}: pip install 'theorem-check[distributed]'"
-        ) from None
-    except InvalidArgumentError as exc:  # the engine could not start (e.g. no scheduler)
+    except (ImportError, InvalidArgumentError) as exc:  # the engine could not start
+        bar.close()
+        if created:
+            store.delete_run_if_empty(run_id)
+        if isinstance(exc, ImportError):
+            raise UsageError(
+                f"--engine {args.engine} needs {exc.name}: pip install 'theorem-check[distributed]'"
+            ) from None
         raise UsageError(str(exc)) from None
     bar.close()
-    if run_id is None:  # every task was already done: nothing to run
-        run_id = store.new_run(version=VERSION, seed=seed, budget=budget, plan=plan)
     return run_id, _summaries(store, store.run(run_id))
 
 
@@ -524,9 +533,14 @@ def cmd_audit(args):
         for contract in contracts:
             claim = _claim(f"{contract}@{name}")
             plan[claim.id] = args.trials or claim.trials[args.budget]
+    if args.latex:
+        _output_folder(args.latex, "--latex")
+    if args.markdown:
+        _output_file(args.markdown, "--markdown")
     store = _open_store(args.store)
     with store:
-        executed = _execute(args, store, None, args.seed, args.budget, plan)
+        run_id = store.new_run(version=VERSION, seed=args.seed, budget=args.budget, plan=plan)
+        executed = _execute(args, store, run_id, args.seed, args.budget, plan, created=True)
         if isinstance(executed, int):
             return executed
         run_id, summaries = executed
@@ -573,11 +587,11 @@ def _g(x):
 
 
 class _NoBar:
-    """The progress bar's interface when output is not a terminal: counts, shows nothing."""
+    """The progress bar's interface with nothing shown (``--json``): counts only."""
 
     n = 0
 
-    def update(self, n):
+    def update(self, n, record=None):
         self.n += n
 
     def set_postfix_str(self, text):
@@ -587,17 +601,101 @@ class _NoBar:
         pass
 
 
-def _progress(total, disable):
-    if disable:
-        return _NoBar()
-    from tqdm import tqdm
+class _ClaimLog(_NoBar):
+    """In place of the bar when stderr is not a terminal (a log file, CI): one line per claim
+    as its last trial finishes, so that a long run shows its progress there too."""
 
-    return tqdm(total=total, unit="trial", file=sys.stderr, dynamic_ncols=True)
+    def __init__(self, tasks, stream):
+        self.n, self.stream = 0, stream
+        self.left, self.tally = {}, {}
+        for claim_id, _ in tasks:
+            self.left[claim_id] = self.left.get(claim_id, 0) + 1
+        self.total = len(tasks)
+
+    def update(self, n, record=None):
+        self.n += n
+        if record is None:
+            return
+        claim_id = record["claim_id"]
+        held, failed, errors, seconds = self.tally.get(claim_id, (0, 0, 0, 0.0))
+        outcome = "error" if record["error"] else ("held" if record["held"] else "failed")
+        self.tally[claim_id] = (
+            held + (outcome == "held"),
+            failed + (outcome == "failed"),
+            errors + (outcome == "error"),
+            seconds + record["seconds"],
+        )
+        self.left[claim_id] -= 1
+        if self.left[claim_id] == 0:
+            held, failed, errors, seconds = self.tally[claim_id]
+            print(
+                f"[{self.n}/{self.total}] {claim_id}: {held} held, {failed} failed"
+                + (f", {errors} errors" if errors else "")
+                + f" ({seconds:.1f} s)",
+                file=self.stream,
+                flush=True,
+            )
+
+
+class _Bar:
+    """tqdm's bar behind the same interface."""
+
+    def __init__(self, total):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=total, unit="trial", file=sys.stderr, dynamic_ncols=True)
+
+    @property
+    def n(self):
+        return self._bar.n
+
+    def update(self, n, record=None):
+        self._bar.update(n)
+
+    def set_postfix_str(self, text):
+        self._bar.set_postfix_str(text)
+
+    def close(self):
+        self._bar.close()
+
+
+def _progress(tasks, *, quiet=False):
+    """What ``run`` shows while it works: nothing when ``quiet``, a bar on a terminal, a
+    line per finished claim otherwise."""
+    if quiet:
+        return _NoBar()
+    if not sys.stderr.isatty():
+        return _ClaimLog(tasks, sys.stderr)
+    return _Bar(len(tasks))
+
+
+def _output_folder(path, option):
+    """Create the folder ``option`` writes into now, before any work, or say why not."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot create the folder ({exc.strerror})") from None
+    if not os.access(path, os.W_OK):
+        raise UsageError(f"{option} {path}: the folder is not writable")
+
+
+def _output_file(path, option):
+    """Check, before any work, that the file ``option`` names can be written."""
+    parent = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise UsageError(f"{option} {path} is a folder; name a file")
+    if not os.path.isdir(parent):
+        raise UsageError(f"{option} {path}: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise UsageError(f"{option} {path}: not writable")
 
 
 def cmd_report(args):
     from checks import report
 
+    for option, folder in (("--latex", args.latex), ("--figures", args.figures)):
+        if folder:
+            _output_folder(folder, option)
     with _open_store(args.store, readonly=True) as store:
         run = store.run(args.run)
         if run is None:
@@ -722,6 +820,8 @@ COMMANDS = {
 
 
 def main(argv=None):
+    from theory.errors import StoreError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -729,7 +829,10 @@ def main(argv=None):
         return 2
     try:
         return COMMANDS[args.command](args)
-    except UsageError as exc:
+    except (UsageError, StoreError) as exc:
+        print(f"theorem-check {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file the command writes (a full disk, a folder gone meanwhile)
         print(f"theorem-check {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # before `run` stored anything (it reports its own interrupts)

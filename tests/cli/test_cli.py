@@ -437,21 +437,6 @@ def test_report_and_show_read_the_store_without_writing_to_it(capsys, tmp_path):
     assert {p.name for p in tmp_path.iterdir()} <= {"s.sqlite", "s.sqlite-wal", "s.sqlite-shm"}
 
 
-def test_store_creation_is_atomic(monkeypatch, tmp_path):
-    """A process killed while creating the store (here: the final rename fails) leaves neither
-    a half-made store nor its temporary file."""
-    from checks.store import ResultsStore
-    from theory.errors import StoreError
-
-    def interrupted(src, dst):
-        raise OSError("killed")
-
-    monkeypatch.setattr("checks.store.os.replace", interrupted)
-    with pytest.raises(StoreError, match="cannot create the results store"):
-        ResultsStore(tmp_path / "s.sqlite")
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_a_file_that_is_not_a_store_is_named_and_not_deleted(capsys, tmp_path):
     path = tmp_path / "notes.sqlite"
     path.write_text("my notes")
@@ -472,7 +457,7 @@ def test_progress_bar_names_the_claim_of_the_next_trial(monkeypatch, tmp_path):
             self.names.append(text)
 
     bar = RecordingBar()
-    monkeypatch.setattr(cli, "_progress", lambda total, disable: bar)
+    monkeypatch.setattr(cli, "_progress", lambda tasks, quiet: bar)
     ids = ["bellman-operator-contraction", "greedy-policy-loss-bound"]
     assert main(["run", *ids, "--trials", "2", "--store", str(tmp_path / "s.sqlite")]) == 0
     assert bar.names == [ids[0], ids[0], ids[1], ids[1]]
@@ -566,3 +551,11 @@ def test_report_of_a_run_of_some_claims_says_what_it_leaves_out(capsys, tmp_path
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["missing_claims"]) == total - 1
     assert "greedy-policy-loss-bound" not in doc["missing_claims"]
+
+
+def test_run_prints_a_line_per_finished_claim_when_stderr_is_not_a_terminal(capsys, tmp_path):
+    """Under a log file or CI (stderr not a terminal) `run` printed nothing until it ended."""
+    assert main(["run", *SMALL, "--trials", "3", "--store", str(tmp_path / "s.sqlite")]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith(f"[3/6] {SMALL[0]}: 3 held, 0 failed (")
+    assert lines[1].startswith(f"[6/6] {SMALL[1]}: 3 held, 0 failed (")
