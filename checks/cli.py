@@ -48,6 +48,16 @@ _positive_int = _integer_at_least(1, "a positive integer")
 _seed = _integer_at_least(0, "an integer from 0 to 2**63 - 1", below=2**63)
 
 
+def _positive_seconds(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
+
+
 def _discount(text):
     try:
         value = float(text)
@@ -125,6 +135,12 @@ def build_parser():
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address")
     p.add_argument("--store", default=DEFAULT_STORE, help="results store (SQLite file)")
     p.add_argument("--latex", metavar="DIR", help="write the conformance table into DIR")
+    p.add_argument(
+        "--timeout",
+        type=_positive_seconds,
+        help="seconds one call of an audited solver may take before its trial is stopped as "
+        "timed out (default 600)",
+    )
     p.add_argument(
         "--markdown",
         metavar="FILE",
@@ -537,6 +553,10 @@ def cmd_audit(args):
         _output_folder(args.latex, "--latex")
     if args.markdown:
         _output_file(args.markdown, "--markdown")
+    if args.timeout is not None:
+        from checks.audit.adapters import CALL_TIMEOUT_VARIABLE
+
+        os.environ[CALL_TIMEOUT_VARIABLE] = repr(args.timeout)  # read in every worker's trials
     store = _open_store(args.store)
     with store:
         run_id = store.new_run(version=VERSION, seed=args.seed, budget=args.budget, plan=plan)
@@ -564,8 +584,10 @@ def cmd_audit(args):
                 f"{_g(row['worst_error'])} against the certified reference, promised "
                 f"{_g(row['promised'])}"
             )
-        elif row["verdict"] == "error":
-            notes.append(f"error: {row['contract']}@{row['solver']}: {row['error_message']}")
+        elif row["verdict"] in ("error", "timed-out"):
+            notes.append(
+                f"{row['verdict']}: {row['contract']}@{row['solver']}: {row['error_message']}"
+            )
     notes += [f"wrote {path}" for path in written]
     return _finish_run(
         args,

@@ -54,6 +54,7 @@ from theory.shaping import potential_term, shaping_on_transitions
 from theory.validation import check_rng, integer, real_array, real_number
 
 __all__ = [
+    "EPISODE_STEP_CAP",
     "LearningStatus",
     "LearningTrace",
     "SarsaFixedPoint",
@@ -64,10 +65,20 @@ __all__ = [
 ]
 
 
+# Without max_steps an episode runs until a terminal state; past this many steps it is taken to
+# never get there (a greedy policy in a rewarding loop, a terminal state it cannot reach) and the
+# learner stops with LearningStatus.EPISODE_NEVER_ENDED instead of running forever.
+EPISODE_STEP_CAP = 10_000_000
+
+
 class LearningStatus(enum.Enum):
     """Outcome of a learner; the value is the message."""
 
     COMPLETED = "every episode ran to a terminal state or to its time limit"
+    EPISODE_NEVER_ENDED = (
+        f"an episode ran {EPISODE_STEP_CAP:,} steps without reaching a terminal state (under "
+        "this policy it may never reach one): pass max_steps, a time limit per episode"
+    )
     DIVERGED = (
         "Q has entries that are not finite: the step sizes, the rewards or an undiscounted task "
         "without terminal states made the updates diverge"
@@ -167,7 +178,8 @@ class _Settings:
     step_size: object
     constant_step: float | None
     act: object  # None for epsilon-greedy, else the policy callable
-    limit: float
+    limit: int
+    unlimited: bool  # no max_steps: an episode at the limit is one that never ended
 
 
 def _settings(
@@ -217,6 +229,8 @@ def _settings(
     greedy = policy in (None, "epsilon-greedy")
     if not greedy and not callable(policy):
         raise InvalidArgumentError(f"policy must be 'epsilon-greedy' or a callable, got {policy!r}")
+    step_size = _alpha_schedule(alpha)
+    _check_episodes_end(bool(is_terminal.any()), max_steps)
     return _Settings(
         episodes=int(episodes),
         epsilon=epsilon if callable(epsilon) else float(epsilon),
@@ -225,10 +239,11 @@ def _settings(
         start=start,
         Q0=Q,
         extra=None if shaping is None else shaping_on_transitions(mdp, shaping),
-        step_size=_alpha_schedule(alpha),
+        step_size=step_size,
         constant_step=None if callable(alpha) else float(alpha),
         act=None if greedy else policy,
         limit=limit,
+        unlimited=max_steps is None,
     )
 
 
@@ -236,7 +251,8 @@ def _episode_settings(
     mdp, *, episodes, rng, epsilon, gamma, has_terminal, max_steps, Q0, n_choices
 ):
     """The checks every episodic learner shares (the tabular and the option learners): returns
-    the discount, the initial ``Q`` ``(S, n_choices)`` and the time limit (``inf`` for none)."""
+    the discount, the initial ``Q`` ``(S, n_choices)`` and the time limit (``EPISODE_STEP_CAP``
+    for none: see :attr:`LearningStatus.EPISODE_NEVER_ENDED`)."""
     check_rng(rng)
     integer(episodes, "episodes")
     if not callable(epsilon) and not 0 <= real_number(epsilon, "epsilon") <= 1:
@@ -246,13 +262,21 @@ def _episode_settings(
         raise InvalidArgumentError(f"gamma must be in [0, 1], got {gamma!r}")
     if max_steps is not None:
         integer(max_steps, "max_steps", phrase="a positive integer or None")
-    if g == 1 and not has_terminal and max_steps is None:
-        raise InvalidArgumentError("gamma=1 needs terminal states or max_steps")
     S = mdp.n_states
     Q = np.zeros((S, n_choices)) if Q0 is None else real_array(Q0, "Q0").copy()
     if Q.shape != (S, n_choices):
         raise InvalidArgumentError(f"Q0 must have shape ({S}, {n_choices}), got {Q.shape}")
-    return g, Q, np.inf if max_steps is None else int(max_steps)
+    return g, Q, EPISODE_STEP_CAP if max_steps is None else int(max_steps)
+
+
+def _check_episodes_end(has_terminal, max_steps):
+    """Checked after every other option (which are named first): an episode ends at a
+    terminal state or at ``max_steps``, so one of them is needed."""
+    if not has_terminal and max_steps is None:
+        raise InvalidArgumentError(
+            "without terminal states an episode never ends: pass terminal= (the absorbing "
+            "states) or max_steps (a time limit per episode)"
+        )
 
 
 def _exploration(schedule, n):
@@ -380,6 +404,8 @@ def _run(mdp, method, *, throw, **options):
         truncated[ep] = not terminal_list[s]
         if record:
             history.append(np.array(Qs))
+        if setup.unlimited and truncated[ep]:
+            break
     Q = np.array(Qs, dtype=np.float64).reshape(S, A)
     trace = LearningTrace(
         Q=Q,
@@ -390,10 +416,16 @@ def _run(mdp, method, *, throw, **options):
         Q_history=np.array(history) if record else None,
         truncated=truncated,
         greedy_changes=np.array(changes, dtype=np.int64).reshape(-1, 3) if record else None,
-        status=LearningStatus.COMPLETED if np.isfinite(Q).all() else LearningStatus.DIVERGED,
+        status=_status(Q, truncated, setup.unlimited),
         seconds=time.perf_counter() - began,
     )
     return finish(trace, throw, "q_learning" if q_learning else "sarsa")
+
+
+def _status(Q, truncated, unlimited):
+    if unlimited and truncated.any():
+        return LearningStatus.EPISODE_NEVER_ENDED
+    return LearningStatus.COMPLETED if np.isfinite(Q).all() else LearningStatus.DIVERGED
 
 
 def _signature(
@@ -464,6 +496,10 @@ q_learning = _learner(
         :func:`theory.shaping.shaping_on_transitions` takes (not with ``potential``).
     max_steps : int, optional
         Time limit per episode.
+        Required without terminal states. Without it an episode runs until a terminal
+        state, and one that runs ``EPISODE_STEP_CAP`` (:data:`solvers.learning.EPISODE_STEP_CAP`,
+        ten million) steps stops the learner with status ``EPISODE_NEVER_ENDED`` (raised as
+        :class:`~theory.errors.SolverFailure` with ``throw=True``), so no call runs forever.
     gamma : float, optional
         Discount of the learner (the MDP's by default; 1 allowed with terminal states).
     policy : "epsilon-greedy" or callable

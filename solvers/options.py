@@ -25,9 +25,11 @@ import scipy.sparse as sp
 from solvers.learning import (
     LearningStatus,
     _alpha_schedule,
+    _check_episodes_end,
     _episode_settings,
     _start,
     _states,
+    _status,
     _TransitionSampler,
 )
 from solvers.result import ResultCore, finish
@@ -424,14 +426,17 @@ def _learner_setup(
         raise InvalidArgumentError(
             f"snapshots must be episode counts in 0..{episodes}, got {list(snapshots)!r}"
         )
+    start, step_size = _start(start, world.S), _alpha_schedule(alpha)
+    _check_episodes_end(bool(world.terminal.any()), max_steps)
     return world, {
         "episodes": int(episodes),
         "epsilon": float(epsilon),
         "gamma": g,
-        "start": _start(start, world.S),
+        "start": start,
         "Q": Q,
-        "step_size": _alpha_schedule(alpha),
+        "step_size": step_size,
         "limit": limit,
+        "unlimited": max_steps is None,
         "keep": keep,
     }
 
@@ -539,6 +544,8 @@ def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
         steps[ep], decisions[ep], returns[ep] = t, made, ret
         truncated[ep] = not terminal[s]
         snapshots.extend(np.array(Qs) for k in keep if k == ep + 1)
+        if cfg["unlimited"] and truncated[ep]:
+            break
     Q = np.array(Qs, dtype=np.float64).reshape(S, n)
     trace = OptionLearningTrace(
         Q=Q,
@@ -547,8 +554,8 @@ def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
         returns=returns,
         truncated=truncated,
         snapshot_episodes=np.asarray(keep, dtype=np.int64),
-        snapshots=np.array(snapshots).reshape(len(keep), S, n),
-        status=(LearningStatus.COMPLETED if np.isfinite(Q).all() else LearningStatus.DIVERGED),
+        snapshots=np.array(snapshots).reshape(-1, S, n),
+        status=_status(Q, truncated, cfg["unlimited"]),
         seconds=time.perf_counter() - began,
     )
     return finish(
@@ -604,6 +611,10 @@ def smdp_q_learning(
     Q0 : array_like (S, n_options), optional
     max_steps : int, optional
         Time limit per episode in primitive steps.
+        Required without terminal states. Without it an episode runs until a terminal
+        state, and one that runs ``EPISODE_STEP_CAP`` (:data:`solvers.learning.EPISODE_STEP_CAP`,
+        ten million) steps stops the learner with status ``EPISODE_NEVER_ENDED`` (raised as
+        :class:`~theory.errors.SolverFailure` with ``throw=True``), so no call runs forever.
     gamma : float, optional
         Discount (the MDP's by default).
     snapshots : iterable of int

@@ -43,6 +43,7 @@ Promises, and where they are stated
 from __future__ import annotations
 
 import difflib
+import enum
 import importlib
 import importlib.metadata
 import importlib.util
@@ -54,7 +55,23 @@ import numpy as np
 
 from checks.audit.protocol import Promise, Solver, SolverOutput
 from checks.references import LP_ACCURACY, value_scale
-from theory.errors import InvalidArgumentError, InvalidModelError, MissingDependencyError
+from theory.errors import (
+    InvalidArgumentError,
+    InvalidModelError,
+    MissingDependencyError,
+    SolverFailure,
+)
+
+
+class AuditStatus(enum.Enum):
+    """How an audited call ended when it gave no answer; the value is the message."""
+
+    TIMED_OUT = "the solver did not return within the audit's time limit per call"
+
+
+class SolverTimeout(SolverFailure):
+    """An audited solver's call ran past :func:`call_timeout` and was stopped."""
+
 
 __all__ = [
     "ADAPTERS",
@@ -643,8 +660,74 @@ def available_adapters():
     return out
 
 
+# How long one call of an audited solver may take before the trial stops it (seconds); the
+# command line's `audit --timeout` sets it for a run through this variable.
+CALL_TIMEOUT = 600.0
+CALL_TIMEOUT_VARIABLE = "THEOREM_CHECK_AUDIT_TIMEOUT"
+
+
+class _CallTimedOut(BaseException):
+    """Raised inside the audited call by the watchdog (a BaseException, so that a solver's own
+    ``except Exception`` cannot swallow it)."""
+
+
+def call_timeout():
+    """The time limit of one audited call: ``$THEOREM_CHECK_AUDIT_TIMEOUT`` or
+    :data:`CALL_TIMEOUT` seconds."""
+    text = os.environ.get(CALL_TIMEOUT_VARIABLE)
+    if text is None:
+        return CALL_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise InvalidArgumentError(
+            f"{CALL_TIMEOUT_VARIABLE} must be a positive number of seconds, got {text!r}"
+        )
+    return value
+
+
 def timed_call(solver, *args):
-    """Call ``solver`` and return its raw answer and the wall time in seconds."""
+    """Call ``solver`` and return its raw answer and the wall time in seconds.
+
+    A call that has not returned after :func:`call_timeout` seconds is interrupted (an
+    exception raised in its thread at its next Python instruction, so a hang in Python code,
+    the usual case of a user's loop, is always stopped; a hang inside compiled code ends when
+    that code returns to Python) and the trial fails with :class:`SolverTimeout`, its own
+    status, instead of hanging the audit.
+    """
+    import ctypes
+    import threading
+
+    limit = call_timeout()
+    thread = threading.get_ident()
+    lock = threading.Lock()
+    state = {"running": True, "fired": False}
+
+    def interrupt():
+        with lock:
+            if state["running"]:
+                state["fired"] = True
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(
+                    ctypes.c_ulong(thread), ctypes.py_object(_CallTimedOut)
+                )
+
+    watchdog = threading.Timer(limit, interrupt)
+    watchdog.daemon = True
     start = time.perf_counter()
-    returned = solver.call(*args)
+    try:
+        watchdog.start()
+        try:
+            returned = solver.call(*args)
+        finally:
+            with lock:
+                state["running"] = False
+            watchdog.cancel()
+    except _CallTimedOut:
+        raise SolverTimeout(
+            f"solver {solver.name!r} did not return within {limit:g} s (the audit's time limit "
+            f"per call; `theorem-check audit --timeout SECONDS` changes it)",
+            status=AuditStatus.TIMED_OUT,
+        ) from None
     return returned, time.perf_counter() - start

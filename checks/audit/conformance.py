@@ -1,12 +1,13 @@
 """The conformance table: one row per solver and contract, from an audit run.
 
 Columns: the verdict (``conforms``: every trial within the promise; ``violated``: some trial
-beyond it, with how many; ``error``: some trial raised or the solver said it did not
-converge), the worst ratio of the error found to the accuracy promised (``<= 1`` conforms), the
-trial and the model where it was found, and the median time of one solve. Written as LaTeX for
-the paper, as Markdown for the README (between the markers ``CONFORMANCE_BEGIN`` and
-``CONFORMANCE_END`` when the file has them, so the rest of the file is kept) and as text for
-the terminal. Generated, never edited by hand.
+beyond it, with how many; ``timed-out``: some call did not return within the audit's time
+limit per call, :func:`checks.audit.adapters.call_timeout`; ``error``: some trial raised or the
+solver said it did not converge), the worst ratio of the error found to the accuracy promised
+(``<= 1`` conforms), the trial and the model where it was found, and the median time of one
+solve. Written as LaTeX for the paper, as Markdown for the README (between the markers
+``CONFORMANCE_BEGIN`` and ``CONFORMANCE_END`` when the file has them, so the rest of the file
+is kept) and as text for the terminal. Generated, never edited by hand.
 """
 
 from __future__ import annotations
@@ -61,7 +62,10 @@ def conformance_rows(summaries, trials):
         ]
         failed = sum(1 for r in records if r["held"] is False and not r["error"])
         errors = sum(1 for r in records if r["error"])
-        if errors:
+        timed_out = sum(1 for r in records if (r["error"] or "").startswith("SolverTimeout"))
+        if timed_out:
+            verdict = "timed-out"
+        elif errors:
             verdict = "error"
         elif failed:
             verdict = "violated"
@@ -81,6 +85,7 @@ def conformance_rows(summaries, trials):
                 "trials": len(records),
                 "failed": failed,
                 "errors": errors,
+                "timed_out": timed_out,
                 "error_message": s["error_messages"][0] if s["error_messages"] else "",
                 "worst_ratio": worst[0],
                 "worst_error": q.get("error"),
@@ -105,6 +110,8 @@ def _verdict_text(row):
         return f"violated ({row['failed']}/{row['trials']})"
     if row["verdict"] == "error":
         return f"error ({row['errors']}/{row['trials']})"
+    if row["verdict"] == "timed-out":
+        return f"timed out ({row['timed_out']}/{row['trials']})"
     return f"conforms ({row['trials']})"
 
 

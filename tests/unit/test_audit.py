@@ -232,6 +232,14 @@ def capped(mdp):  # says that it stopped at a cap
     from checks.audit import SolverOutput
 
     return SolverOutput(np.zeros(mdp.n_states), np.zeros(mdp.n_states, int), 5, False)
+
+
+def hangs(mdp):  # a loop that never ends, and that swallows ordinary exceptions
+    while True:
+        try:
+            sum(range(1000))
+        except Exception:
+            pass
 """
 
 
@@ -251,6 +259,29 @@ def test_audit_of_a_users_callable_from_the_command_line(user_module, capsys, tm
     assert code == 1
     assert f"violation: value-within-promise@{user_module}:undeclared, trial" in err
     assert "against the certified reference, promised" in err
+
+
+def test_a_solver_that_hangs_is_stopped_at_the_time_limit_with_its_own_verdict(
+    user_module, capsys, tmp_path, monkeypatch
+):
+    """A user's callable that never returned hung `theorem-check audit` for good."""
+    import time
+
+    store = str(tmp_path / "a.sqlite")
+    # the command sets the variable for its workers; monkeypatch restores it afterwards
+    monkeypatch.setenv("THEOREM_CHECK_AUDIT_TIMEOUT", "600")
+    began = time.perf_counter()
+    argv = ["audit", f"{user_module}:hangs", "--store", store, "--trials", "2", "--timeout", "0.5"]
+    code = main([*argv, "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 1 and time.perf_counter() - began < 30
+    assert {row["verdict"] for row in doc["conformance"]} == {"timed-out"}
+    assert all(row["timed_out"] == 2 for row in doc["conformance"])
+    assert "did not return within 0.5 s" in doc["conformance"][0]["error_message"]
+    with pytest.raises(SystemExit) as exit_:
+        main(["audit", f"{user_module}:hangs", "--timeout", "0"])
+    assert exit_.value.code == 2
+    assert "positive number of seconds" in capsys.readouterr().err
 
 
 def test_a_solver_that_reports_no_convergence_makes_the_trial_an_error(user_module):
