@@ -78,7 +78,7 @@ from solvers.learning import _TransitionSampler
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import FiniteMDP, check_mdp
-from theory.validation import check_rng, integer, real_number
+from theory.validation import check_rng, integer, positive_number, real_number
 
 __all__ = [
     "MODES",
@@ -440,8 +440,8 @@ def e3_defaults(mdp, *, epsilon=0.1, r_max=None):
     \varepsilon/(2G)`, :math:`G = R_{max}/(1-\gamma)` (``r_max`` the largest reward by
     default), so that exploiting where the true escape probability is below :math:`\alpha`
     loses at most :math:`\varepsilon` (module docstring)."""
-    r_max = float(mdp.R.max()) if r_max is None else real_number(r_max, "r_max")
-    epsilon = real_number(epsilon, "epsilon")
+    r_max = float(mdp.R.max()) if r_max is None else positive_number(r_max, "r_max")
+    epsilon = positive_number(epsilon, "epsilon")
     if not 0 < mdp.gamma < 1:
         raise InvalidArgumentError(f"e3 needs 0 < gamma < 1, got {mdp.gamma}")
     scale = max(r_max, np.finfo(float).tiny) / (1 - mdp.gamma)

@@ -67,7 +67,7 @@ from solvers.lp import LinearProgram, LPResult, LPStatus, solve_lp
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
-from theory.validation import real_number
+from theory.validation import check_tolerance, real_number
 
 __all__ = [
     "ApprenticeshipResult",
@@ -325,9 +325,7 @@ def behavioural_cloning(mdp, demonstrations, *, smoothing=0.0, expert_policy=Non
     """Tabular behavioural cloning (module docstring) from validated demonstrations
     (:func:`check_demonstrations`; ``expert_policy`` only checks them)."""
     states, actions = check_demonstrations(mdp, demonstrations, expert_policy=expert_policy)
-    smoothing = real_number(smoothing, "smoothing")
-    if smoothing < 0:
-        raise InvalidArgumentError(f"smoothing must be non-negative, got {smoothing!r}")
+    smoothing = check_tolerance(smoothing, "smoothing")  # finite and >= 0
     S, A = mdp.n_states, mdp.n_actions
     counts = np.zeros((S, A))
     np.add.at(counts, (states, actions), 1.0)

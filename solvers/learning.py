@@ -266,6 +266,9 @@ def _episode_settings(
     Q = np.zeros((S, n_choices)) if Q0 is None else real_array(Q0, "Q0").copy()
     if Q.shape != (S, n_choices):
         raise InvalidArgumentError(f"Q0 must have shape ({S}, {n_choices}), got {Q.shape}")
+    if not np.isfinite(Q).all():
+        s, c = np.argwhere(~np.isfinite(Q))[0]
+        raise InvalidArgumentError(f"Q0 must be finite, got Q0[{s}, {c}] = {float(Q[s, c])!r}")
     return g, Q, EPISODE_STEP_CAP if max_steps is None else int(max_steps)
 
 

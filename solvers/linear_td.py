@@ -39,7 +39,7 @@ from solvers.learning import _TransitionSampler
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
-from theory.validation import check_rng, integer, real_array, real_number
+from theory.validation import check_rng, integer, positive_number, real_array, real_number
 
 __all__ = [
     "LSPIResult",
@@ -224,6 +224,15 @@ def expected_pair_transitions(mdp, mu):
     mu = real_array(mu, "mu")
     if mu.shape != (mdp.n_states, mdp.n_actions):
         raise InvalidArgumentError(f"mu must have shape ({mdp.n_states}, {mdp.n_actions})")
+    bad = ~np.isfinite(mu) | (mu < 0)
+    if bad.any():
+        s, a = np.argwhere(bad)[0]
+        raise InvalidArgumentError(
+            f"mu must be a distribution over the pairs (finite, non-negative weights), got "
+            f"mu[{s}, {a}] = {float(mu[s, a])!r}"
+        )
+    if mu.sum() <= 0:
+        raise InvalidArgumentError("mu must put a positive weight on some pair, got all zeros")
     P = mdp.P.tocoo()
     s, a = np.divmod(P.row, mdp.n_actions)
     return Transitions(
@@ -517,6 +526,7 @@ def lspi(transitions, Phi, gamma, n_actions, *, policy0=None, max_iter=30, ridge
     Phi = real_array(Phi, "Phi", ndim=2)
     if Phi.shape[0] % A:
         raise InvalidArgumentError(f"Phi has {Phi.shape[0]} rows, not a multiple of A = {A}")
+    Phi = _features(Phi, Phi.shape[0])
     S = Phi.shape[0] // A
     policy = np.zeros(S, dtype=np.int64) if policy0 is None else np.asarray(policy0, np.int64)
     max_iter = integer(max_iter, "max_iter")
@@ -602,7 +612,7 @@ def td_lambda(
     if callable(alpha):
         step = alpha
     else:
-        constant = real_number(alpha, "alpha")
+        constant = positive_number(alpha, "alpha")
 
         def step(t):
             return constant

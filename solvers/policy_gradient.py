@@ -625,6 +625,14 @@ def finite_difference_gradient(mdp, theta, h, *, start=None):
     theta = _theta(mdp, theta)
     if not (np.isfinite(h) and h > 0):
         raise InvalidArgumentError(f"h must be a positive number, got {h!r}")
+    # below a few thousand ulps of the logits, theta +- h rounds to (nearly) theta and the
+    # differences are round-off or exactly 0
+    resolution = 2**12 * float(np.spacing(max(1.0, float(np.abs(theta).max(initial=0.0)))))
+    if h < resolution:
+        raise InvalidArgumentError(
+            f"h={h!r} is below the resolution of the logits (need h >= {resolution:.3g}, 4096 "
+            "ulps of max(1, |theta|)): the differences would be round-off"
+        )
     mu = start_distribution(mdp, start)
 
     def objective(logits):

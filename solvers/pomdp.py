@@ -258,11 +258,13 @@ class _WitnessLP:
         m = W.shape[0]
         c = np.append(-w, 1.0)
         self.solves += 1
+        result = None
         if self._model is not None:
             self._model.set_objective(c)
             result = self._model.resolve(throw=False, certify=False)
             row_duals = None if result.duals is None else result.duals.ineq[2:]
-        else:
+        if result is None or not result.success:
+            # a warm start that fails numerically is retried from scratch before giving up
             lp = LinearProgram(
                 c,
                 A_ub=self._rows(W),
@@ -275,7 +277,8 @@ class _WitnessLP:
             row_duals = None if result.duals is None else result.duals.ineq
         if not result.success:
             raise SolverFailure(
-                f"witness LP ({self.backend}): {result.message}",
+                f"witness LP ({self.backend}) against {m} vectors: {result.message}"
+                + (" (after a warm start, and from scratch)" if self._model is not None else ""),
                 status=result.status,
                 result=result,
             )
@@ -425,33 +428,45 @@ def _cross_sum(X, Y):
     return (X[:, None, :] + Y[None, :, :]).reshape(-1, X.shape[1])
 
 
-def _stage(pomdp, alpha, pruning, tol, lp, max_vectors):
-    """One exact backup: ``(AlphaSet, candidates)``."""
+def _stage(pomdp, alpha, stage, pruning, tol, lp, max_vectors):
+    """One exact backup, the ``stage``-th: ``(AlphaSet, candidates)``; a witness LP that fails
+    is reported with the stage, action and observation it was pruning."""
     G = _projections(pomdp, alpha)
     A, Z = pomdp.n_actions, pomdp.n_observations
     parts, actions, candidates = [], [], 0
 
-    def pruned(X):
-        return X[prune(X, tol=tol, witness=lp)] if pruning else X
+    def kept(where, X):
+        """The indices of ``X`` that pruning keeps; a failed witness LP names the place."""
+        if not pruning:
+            return np.arange(X.shape[0])
+        try:
+            return prune(X, tol=tol, witness=lp)
+        except SolverFailure as exc:
+            raise SolverFailure(
+                f"stage {stage}, {where}: {exc}", status=exc.status, result=exc.result
+            ) from None
+
+    def pruned(where, X):
+        return X[kept(where, X)]
 
     for a in range(A):
-        acc = pruned(G[a, 0])
+        acc = pruned(f"action {a}, observation 0", G[a, 0])
         for o in range(1, Z):
             size = acc.shape[0] * len(G[a, o])
             if size > max_vectors:
                 raise InvalidArgumentError(
-                    f"the cross-sum of stage {len(alpha)} would hold {size} vectors, more than "
+                    f"the cross-sum of stage {stage} (action {a}, observation {o}) would hold "
+                    f"{size} vectors ({acc.shape[0]} x {len(G[a, o])}), more than "
                     f"max_vectors={max_vectors}; prune, or lower the horizon"
                 )
-            acc = _cross_sum(acc, pruned(G[a, o]))
-            acc = pruned(acc)
+            where = f"action {a}, observation {o}"
+            acc = pruned(where, _cross_sum(acc, pruned(where, G[a, o])))
         candidates += acc.shape[0]
         parts.append(acc)
         actions.append(np.full(acc.shape[0], a))
     vectors, acts = np.vstack(parts), np.concatenate(actions)
-    if pruning:
-        keep = prune(vectors, tol=tol, witness=lp)
-        vectors, acts = vectors[keep], acts[keep]
+    keep = kept("the union over actions", vectors)
+    vectors, acts = vectors[keep], acts[keep]
     return AlphaSet(vectors, acts), candidates
 
 
@@ -561,7 +576,8 @@ def value_iteration(
     try:
         for _ in range(H):
             began = time.perf_counter()
-            alpha, count = _stage(pomdp, sets[-1], prune_vectors, tol, lp, max_vectors)
+            stage = len(sets)
+            alpha, count = _stage(pomdp, sets[-1], stage, prune_vectors, tol, lp, max_vectors)
             stage_seconds.append(time.perf_counter() - began)
             previous = sets[-1]
             backed_up = exact_backup(pomdp, previous.values, beliefs)

@@ -222,7 +222,13 @@ class LQR:
         """:math:`K^*` from the Riccati equation of :math:`(\\sqrt\\gamma A, \\sqrt\\gamma B)`."""
         g = self.gamma
         A, B = np.sqrt(g) * self.A, np.sqrt(g) * self.B
-        P = scipy.linalg.solve_discrete_are(A, B, self.Q, self.R)
+        try:
+            P = scipy.linalg.solve_discrete_are(A, B, self.Q, self.R)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise InvalidModelError(
+                "the LQR has no stabilizing optimal gain: (sqrt(gamma) A, sqrt(gamma) B) cannot "
+                f"be stabilized, so every gain has infinite discounted cost ({exc})"
+            ) from None
         return np.linalg.solve(self.R + B.T @ P @ B, B.T @ P @ A)
 
     def average_kl(self, K, delta):

@@ -335,6 +335,8 @@ class FinitePOMDP:
             raise InvalidArgumentError(
                 f"{name} must have shape (S,) or (n, S) with S={S}, got {B.shape}"
             )
+        if B.shape[0] == 0:
+            raise InvalidArgumentError(f"{name} must hold at least one belief, got none")
         bad = ~np.isfinite(B) | (B < 0)
         if bad.any():
             i, s = np.argwhere(bad)[0]

@@ -58,6 +58,14 @@ def real_number(x, name, error=InvalidArgumentError):
     return float(x)
 
 
+def positive_number(x, name, error=InvalidArgumentError):
+    """A finite number ``> 0`` (a step size, an accuracy, a difference step)."""
+    value = real_number(x, name, error)
+    if not (np.isfinite(value) and value > 0):
+        raise error(f"{name} must be a finite number > 0, got {_shown(x)}")
+    return value
+
+
 def check_tolerance(x, name, error=InvalidArgumentError):
     """A finite, non-negative tolerance (a NaN would disable every comparison with it)."""
     value = real_number(x, name, error)

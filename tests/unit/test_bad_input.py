@@ -36,6 +36,65 @@ RNG = np.random.default_rng(0)
 OBJECTIVE = log_sum_exp_objective(np.eye(2), np.zeros(2), np.eye(2))
 TIGER = tiger()
 
+
+def _td_lambda(**options):
+    from solvers.linear_td import sample_transitions, td_lambda
+
+    data = sample_transitions(MDP, [0, 0], 10, np.random.default_rng(0))
+    return td_lambda(data, np.eye(2), 0.9, lam=0.5, **options)
+
+
+def _cloning(**options):
+    from solvers.imitation import behavioural_cloning
+    from solvers.linear_td import sample_transitions
+
+    demonstration = sample_transitions(MDP, [0, 0], 5, np.random.default_rng(0))
+    return behavioural_cloning(MDP, [demonstration], **options)
+
+
+def _finite_difference(**options):
+    from solvers.policy_gradient import finite_difference_gradient
+
+    return finite_difference_gradient(MDP, np.zeros((2, 2)), **options)
+
+
+def _pairs(mu):
+    from solvers.linear_td import expected_pair_transitions
+
+    return expected_pair_transitions(MDP, mu)
+
+
+def _smdp(**options):
+    from solvers.options import smdp_q_learning
+    from theory.options import primitive_options
+
+    return smdp_q_learning(MDP, primitive_options(MDP), episodes=2, rng=RNG, max_steps=5, **options)
+
+
+def _unstabilizable_lqr():
+    from theory.lqr import LQR
+
+    return LQR(np.array([[2.0]]), np.array([[0.0]]), np.eye(1), np.eye(1), gamma=0.99, sigma=1.0)
+
+
+def _lspi(Phi):
+    from solvers.linear_td import expected_pair_transitions, lspi
+
+    return lspi(expected_pair_transitions(MDP, np.full((2, 2), 0.25)), Phi, 0.9, 2)
+
+
+def _pbvi(beliefs):
+    from solvers.pomdp import pbvi
+
+    return pbvi(TIGER, beliefs, 2)
+
+
+def _e3_defaults(**options):
+    from solvers.exploration import e3_defaults
+
+    return e3_defaults(MDP, **options)
+
+
 CASES = {
     "complex P in from_dense": (
         lambda: FiniteMDP.from_dense(P_ASS + 0j, R, 0.9),
@@ -404,6 +463,52 @@ CASES = {
         lambda: prune(np.zeros((0, 2))),
         InvalidArgumentError,
         "vectors must be a non-empty (m, S) array, got (0, 2)",
+    ),
+    # issue 33, item 7: accepted before, or a raw error
+    "TD(lambda) with a negative step": (
+        lambda: _td_lambda(alpha=-0.01),
+        InvalidArgumentError,
+        "alpha must be a finite number > 0, got -0.01",
+    ),
+    "behavioural cloning with NaN smoothing": (
+        lambda: _cloning(smoothing=float("nan")),
+        InvalidArgumentError,
+        "smoothing must be a finite number >= 0, got nan",
+    ),
+    "finite differences below the logits' resolution": (
+        lambda: _finite_difference(h=1e-300),
+        InvalidArgumentError,
+        "h=1e-300 is below the resolution of the logits",
+    ),
+    "negative pair weights for LSTDQ's exact data": (
+        lambda: _pairs(np.array([[0.5, -0.1], [0.3, 0.3]])),
+        InvalidArgumentError,
+        "mu[0, 1] = -0.1",
+    ),
+    "SMDP Q-learning from a NaN Q0": (
+        lambda: _smdp(Q0=np.full((2, 2), np.nan)),
+        InvalidArgumentError,
+        "Q0 must be finite, got Q0[0, 0] = nan",
+    ),
+    "optimal gain of an LQR that cannot be stabilized": (
+        lambda: _unstabilizable_lqr().optimal_gain(),
+        InvalidModelError,
+        "the LQR has no stabilizing optimal gain",
+    ),
+    "LSPI with NaN features": (
+        lambda: _lspi(np.full((4, 2), np.nan)),
+        InvalidArgumentError,
+        "Phi must be finite",
+    ),
+    "PBVI with no beliefs": (
+        lambda: _pbvi(np.zeros((0, 2))),
+        InvalidArgumentError,
+        "beliefs must hold at least one belief, got none",
+    ),
+    "E3 defaults at accuracy 0": (
+        lambda: _e3_defaults(epsilon=0),
+        InvalidArgumentError,
+        "epsilon must be a finite number > 0, got 0",
     ),
     "memoryless policy of the wrong length": (
         lambda: memoryless_value(TIGER, [0, 1], 2),

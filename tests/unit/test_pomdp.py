@@ -196,15 +196,35 @@ def test_fully_observable_pomdp_is_the_mdp_at_the_vertices():
     np.testing.assert_allclose(result.values(np.eye(4)), V, rtol=0, atol=1e-10)
 
 
-def test_a_failed_witness_lp_is_a_status(monkeypatch):
+def test_a_failed_warm_start_is_retried_from_scratch(monkeypatch):
+    """HiGHS's warm-started witness LP stopped exact POMDP VI with "numerical error" (random
+    20-state POMDPs at horizon 4): the same LP solved from scratch usually succeeds."""
     from solvers.lp import LPResult, LPStatus, ReusableLP
+
+    expected = value_iteration(tiger(), 3)
 
     def failing(self, *, throw=True, certify=True):
         return LPResult(None, np.nan, None, LPStatus.NUMERICAL_ERROR, "highs", 0.0)
 
     monkeypatch.setattr(ReusableLP, "resolve", failing)
+    result = value_iteration(tiger(), 3)
+    assert result.status is POMDPStatus.SOLVED
+    assert np.array_equal(result.alpha_sets[-1].vectors, expected.alpha_sets[-1].vectors)
+
+
+def test_a_witness_lp_that_fails_twice_is_a_status_naming_the_stage(monkeypatch):
+    import solvers.lp
+    from solvers.lp import LPResult, LPStatus, ReusableLP
+
+    def failing(*args, **kwargs):
+        return LPResult(None, np.nan, None, LPStatus.NUMERICAL_ERROR, "highs", 0.0)
+
+    monkeypatch.setattr(ReusableLP, "resolve", lambda self, **kwargs: failing())
+    monkeypatch.setattr(solvers.lp, "solve_lp", failing)
     result = value_iteration(tiger(), 3, throw=False)
-    assert result.status is POMDPStatus.LP_FAILED and "witness LP (highs)" in result.message
+    assert result.status is POMDPStatus.LP_FAILED
+    assert "stage 2, the union over actions: witness LP (highs) against" in result.message
+    assert "(after a warm start, and from scratch)" in result.message
     assert result.horizon < 3
     with pytest.raises(SolverFailure, match=r"value_iteration: a witness LP"):
         value_iteration(tiger(), 3)
