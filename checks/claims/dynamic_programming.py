@@ -21,7 +21,7 @@ import numpy as np
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_finite_mdp
 from checks.references import margin_parts, optimal_solution, promise_margin, value_scale, within
-from solvers.dp import modified_policy_iteration, policy_iteration
+from solvers.dp import certify, modified_policy_iteration, policy_iteration
 from theory.mdp import UNIT_ROUNDOFF, roundoff_bound
 
 MANY_ACTIONS = (17, 24)  # beyond the 16 actions up to which row maxima take a column loop
@@ -188,6 +188,15 @@ def greedy_loss_margin(instance):
     (the right side is 0 at :math:`\gamma = 0`, where the greedy policy is optimal).
     ``ratio`` reports lhs/rhs: the bound is tight only for special constructions. :math:`b` and
     :math:`e` are held to the references' promised accuracy (:mod:`checks.references`).
+
+    Part ``certificate_span_bound``: the bound :func:`solvers.dp.certify` reports for the same
+    ``V``'s greedy policy, :math:`(\max\delta - \min\delta + 2\rho)/(1-\gamma)` with
+    :math:`\delta = TV - V` and its round-off :math:`\rho`, is a theorem too: for
+    :math:`\pi` greedy, :math:`T^\pi V = V + \delta \ge V + \min\delta`, so
+    :math:`V^\pi \ge V + \min\delta/(1-\gamma)`, and :math:`V^* \le V + \max\delta/(1-\gamma)`.
+    Refuted the same way (its policy's loss less the certified bounds above the reported bound).
+    A noisy ``V`` makes the span large enough to be tested: a span computed as 0 (converged
+    solvers give optimal greedy policies, where any bound holds) passed before.
     """
     mdp = instance["mdp"]
     exact = policy_iteration(mdp)
@@ -202,8 +211,16 @@ def greedy_loss_margin(instance):
     rhs = 2 * mdp.gamma * d / one_minus
     rhs_high = 2 * mdp.gamma * (d + b) / one_minus
     lhs_low = loss - b - ev.error_bound
+    cert = certify(mdp, V)
+    cert_ev = (
+        ev
+        if np.array_equal(cert.greedy_policy, pi)
+        else mdp.evaluate(cert.greedy_policy, full_output=True)
+    )
+    cert_loss_low = float(np.abs(exact.V - cert_ev.V).max()) - b - cert_ev.error_bound
     margin, parts = margin_parts(
         statement=(rhs_high - lhs_low) / value_scale(mdp),
+        certificate_span_bound=(cert.greedy_policy_error_bound - cert_loss_low) / value_scale(mdp),
         reference_promise=promise_margin(b, mdp),
         evaluation_promise=promise_margin(ev.error_bound, mdp),
     )

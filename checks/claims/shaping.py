@@ -22,7 +22,7 @@ from solvers.dp import policy_iteration
 from solvers.learning import q_learning, sarsa
 from theory.examples import nhr_grid
 from theory.mdp import UNIT_ROUNDOFF, FiniteMDP, roundoff_bound
-from theory.shaping import general_shaping, is_potential_based, potential_shaping
+from theory.shaping import general_shaping, is_potential_based, potential_shaping, potential_term
 
 U = UNIT_ROUNDOFF
 TIE_TOL = 1e-9
@@ -95,14 +95,21 @@ def value_shift_margin(instance):
     Both values come from certified linear solves (bounds :math:`e, e'`, each held to its
     promised accuracy, :mod:`checks.references`); margin
     :math:`1 - \max|V^\pi_{M'} + \Phi - V^\pi_M| / (e + e' + \text{round-off})`.
+
+    Part ``recognized_as_potential_based``: :func:`theory.shaping.is_potential_based` must say
+    yes to the potential-based :math:`F = \gamma\Phi(s') - \Phi(s)` of this trial (+1, else -1):
+    the counterexample claims rely on it to say no only to shapings that are not (a test that
+    said no to every shaping passed them unnoticed).
     """
     mdp, phi, pi = instance["mdp"], instance["phi"], instance["pi"]
     shaped = potential_shaping(mdp, phi)
     ev, ev_s = mdp.evaluate(pi, full_output=True), shaped.evaluate(pi, full_output=True)
     err = float(np.abs(ev_s.V + phi - ev.V).max())
     tol = ev.error_bound + ev_s.error_bound + 4 * U * (np.abs(phi).max() + np.abs(ev.V).max())
+    recognized, _, _ = is_potential_based(mdp, potential_term(phi, mdp.gamma))
     margin, parts = margin_parts(
         value_shift=within(err, tol),
+        recognized_as_potential_based=1.0 if recognized else -1.0,
         evaluation_promise=promise_margin(ev.error_bound, mdp),
         shaped_evaluation_promise=promise_margin(ev_s.error_bound, shaped),
     )

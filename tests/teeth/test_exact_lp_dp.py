@@ -151,3 +151,17 @@ def test_evaluation_bound_without_its_condition_factor(monkeypatch, caught, rewr
     )
     monkeypatch.setattr(theory.mdp, "solve_policy_system", loose)
     caught("policy-evaluation-bound-covers-exact-value")
+
+
+def test_certificate_span_computed_as_zero(monkeypatch, caught, rewritten):
+    """The DP certificate's span of TV - V written max - max: its greedy-policy bound shrinks
+    to round-off. Converged solvers give optimal greedy policies, for which any bound holds;
+    the greedy-loss claim certifies a noisy V, whose greedy policy loses something."""
+    import checks.claims.dynamic_programming as dp_claims
+
+    zero_span = rewritten(
+        solvers.dp, "_certificate", "delta.max() - delta.min()", "delta.max() - delta.max()"
+    )
+    monkeypatch.setattr(solvers.dp, "_certificate", zero_span)
+    assert dp_claims.certify is solvers.dp.certify  # certify looks _certificate up in solvers.dp
+    caught("greedy-policy-loss-bound")

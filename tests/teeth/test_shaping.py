@@ -62,3 +62,15 @@ def test_counterexample_whose_shaping_passes_for_potential_based(monkeypatch, re
     claim = get_claim("non-potential-shaping-preserves-optimal-policies")
     records = [run_trial(claim.id, 0, t, "quick") for t in range(claim.trials["quick"])]
     assert summarize(claim, records)["verdict"] == "unexpected"
+
+
+def test_potential_test_with_the_residual_of_the_wrong_sign(monkeypatch, caught, rewritten):
+    """``is_potential_based`` measuring ``M phi + values``: every shaping tests
+    non-potential, which the counterexample claims cannot see (their shapings are not). The
+    value-shift claim asks it about a potential-based shaping."""
+    import checks.claims.shaping as shaping_claims
+    import theory.shaping
+
+    wrong = rewritten(theory.shaping, "is_potential_based", "M @ phi - values", "M @ phi + values")
+    monkeypatch.setattr(shaping_claims, "is_potential_based", wrong)
+    caught("shaping-shifts-every-policy-value")
