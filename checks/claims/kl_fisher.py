@@ -383,8 +383,15 @@ def natural_gradient_margin(instance):
     backward-stable Cholesky solve, plus the gradient's tolerance) and the point
     :math:`\theta + d` (to :math:`2u(|\theta| + |d|)`, one addition).
 
+    Part ``kl_budget_step``: the step scaled to a KL budget :math:`\varepsilon` (``eps=``, the
+    trust-region form of policy search; no other claim takes it) must be the natural gradient
+    stretched to :math:`\tfrac12 d^\top G_\theta d = \varepsilon`: its length against that
+    definition, relative :math:`10nu\,\mathrm{cond}(G_\theta)` (the solve, as above) and its
+    direction against the unit-step direction, to the same relative accuracy.
+
     Margin: the worst of :math:`1 - \text{relative difference}/\tau`,
-    :math:`1 - \text{gap}(\alpha)/\text{bound}(\alpha)` and the ``theta_step`` parts."""
+    :math:`1 - \text{gap}(\alpha)/\text{bound}(\alpha)` and the ``theta_step`` and
+    ``kl_budget_step`` parts."""
     import casadi as ca
 
     cat, th, J, G_x, G_t = _reparam(instance)
@@ -435,7 +442,17 @@ def natural_gradient_margin(instance):
         10 * n * U * np.linalg.norm(G_t, np.inf) * float(np.abs(ng_t).max()) + gradient_tol
     )
     point_error = float(np.abs(step_t.x - (th + ng_t)).max())
+    budget = 1e-3
+    budget_step = natural_gradient_step(f_theta, th, G_t, eps=budget).direction
+    solve_tol = 10 * n * U * float(np.linalg.cond(G_t))
+    stretch = np.sqrt(2 * budget / float(ng_t @ G_t @ ng_t))
+    budget_kl = 0.5 * float(budget_step @ G_t @ budget_step)
+    budget_direction = float(np.abs(budget_step - stretch * ng_t).max())
     margin, parts = margin_parts(
+        kl_budget_step=min(
+            within(abs(budget_kl - budget), 2 * solve_tol * budget),
+            within(budget_direction, solve_tol * float(np.abs(stretch * ng_t).max())),
+        ),
         statement=1 - rel / tol,
         finite_steps=1 - max(step_ratios),
         theta_step_gradient=within(float(np.abs(grad_t - closed_gradient).max()), gradient_tol),

@@ -28,7 +28,13 @@ import numpy as np
 
 from checks.claim import Claim, Outcome, budgets
 from checks.instances import random_mdp_with_every_action
-from checks.references import convergence_toward_zero, optimal_solution, runs_for_level, within
+from checks.references import (
+    convergence_toward_zero,
+    margin_parts,
+    optimal_solution,
+    runs_for_level,
+    within,
+)
 from solvers.learning import q_learning, sarsa
 from theory.numerics import UNIT_ROUNDOFF as U
 
@@ -68,12 +74,15 @@ def glie_epsilon(n):
 
 def _runs(instance, learner, reference=None, **options):
     r"""The learner's error :math:`\lVert Q - Q_{ref}\rVert_\infty` at the checkpoints, one row
-    per run, and :math:`Q_{ref}` (:math:`Q^*` unless ``reference`` is given)."""
+    per run, :math:`Q_{ref}` (:math:`Q^*` unless ``reference`` is given), and whether every
+    episode kept to the time limit as the learner defines it (at most ``max_steps`` steps, a
+    truncated episode exactly that many, and as many recorded transitions as counted steps:
+    a limit off by one changes no error a statistical decision could see)."""
     mdp = instance["mdp"]
     Q_star = mdp.q_values(optimal_solution(mdp).V) if reference is None else reference
     E = instance["episodes"]
     keep = [E // c - 1 for c in CHECKPOINTS]
-    errors = []
+    errors, kept_limit = [], True
     for seed in instance["seeds"]:
         trace = learner(
             mdp,
@@ -85,7 +94,12 @@ def _runs(instance, learner, reference=None, **options):
             **options,
         )
         errors.append([np.abs(trace.Q_history[k] - Q_star).max() for k in keep])
-    return np.array(errors), Q_star
+        kept_limit = kept_limit and bool(
+            (trace.steps <= EPISODE_STEPS).all()
+            and (trace.steps[trace.truncated] == EPISODE_STEPS).all()
+            and trace.states.size == trace.steps.sum()
+        )
+    return np.array(errors), Q_star, kept_limit
 
 
 def _convergence(instance, learner, asymptotic_ratio, reference=None, **options):
@@ -94,9 +108,12 @@ def _convergence(instance, learner, asymptotic_ratio, reference=None, **options)
     geometric midpoint between the ratio :math:`\rho` of a learner converging to :math:`Q^*` at
     its asymptotic rate and the ratio 1 of one that stalls at a bias."""
     mdp = instance["mdp"]
-    errors, Q_star = _runs(instance, learner, reference, **options)
-    margin, decision = convergence_toward_zero(
+    errors, Q_star, kept_limit = _runs(instance, learner, reference, **options)
+    statement, decision = convergence_toward_zero(
         errors[:, 0], errors[:, -1], instance["alpha"], asymptotic_ratio
+    )
+    margin, parts = margin_parts(
+        statement=statement, episodes_within_time_limit=1.0 if kept_limit else -1.0
     )
     scale = max(1.0, float(np.abs(Q_star).max()))
     return Outcome(
@@ -107,6 +124,7 @@ def _convergence(instance, learner, asymptotic_ratio, reference=None, **options)
             "gamma": mdp.gamma,
             "median_errors": np.median(errors, axis=0).tolist(),
             "final_relative_error": float(np.median(errors[:, -1]) / scale),
+            "margin_parts": parts,
             **decision,
         },
         tolerance=decision["threshold"],
@@ -203,14 +221,18 @@ def sarsa_fixed_epsilon_margin(instance):
     bias = float(np.abs(fixed.Q - Q_star).max())
     scale = max(1.0, float(np.abs(Q_star).max()))
     tol = mdp.gamma * (fixed.value_error_bound + exact.value_error_bound) + 8 * U * scale
-    errors, _ = _runs(instance, sarsa, epsilon=FIXED_EPSILON)
+    errors, _, kept_limit = _runs(instance, sarsa, epsilon=FIXED_EPSILON)
+    margin, parts = margin_parts(
+        statement=within(bias, tol), episodes_within_time_limit=1.0 if kept_limit else -1.0
+    )
     return Outcome(
-        margin=within(bias, tol),
+        margin=margin,
         quantities={
             "n_states": mdp.n_states,
             "gamma": mdp.gamma,
             "fixed_point_bias": bias,
             "median_errors": np.median(errors, axis=0).tolist(),
+            "margin_parts": parts,
         },
         tolerance=tol,
         tolerance_note="certified bounds of both fixed points",

@@ -206,3 +206,19 @@ def test_bernoulli_kl_without_its_zero_log_zero_guard(monkeypatch, caught):
 
     monkeypatch.setattr(kl_claims.Bernoulli, "kl", kl)
     caught("kl-bernoulli-reparam-invariant")
+
+
+def test_kl_budget_step_without_its_square_root(monkeypatch, caught, rewritten):
+    """The natural-gradient step scaled to a KL budget by 2 eps / g'G^-1 g instead of its
+    square root: a branch no claim took before (they all asked for step_size)."""
+    import checks.claims.kl_fisher as kl_claims
+    import solvers.steps
+
+    wrong = rewritten(
+        solvers.steps,
+        "natural_gradient_step",
+        "np.sqrt(2 * eps / quad) if quad > 0",
+        "(2 * eps / quad) if quad > 0",
+    )
+    monkeypatch.setattr(kl_claims, "natural_gradient_step", wrong)
+    caught("natural-gradient-reparam-invariant")

@@ -56,3 +56,13 @@ def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught, rew
     current = rewritten(solvers.learning, "_run", "bootstrap = Qs[s2][a2]", "bootstrap = Qs[s2][a]")
     monkeypatch.setattr(solvers.learning, "_run", current)
     caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
+
+
+def test_episode_time_limit_off_by_one(monkeypatch, caught, rewritten):
+    """The episode loop run while ``t <= limit``: every time-limited episode one step too
+    long. No error a statistical decision sees moves; the learners' step counts do."""
+    import solvers.learning
+
+    longer = rewritten(solvers.learning, "_run", "and t < limit:", "and t <= limit:")
+    monkeypatch.setattr(solvers.learning, "_run", longer)
+    caught("q-learning-converges")
