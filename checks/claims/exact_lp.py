@@ -22,6 +22,7 @@ from solvers.bellman_lp import bellman_lp
 from solvers.dp import policy_iteration, value_iteration
 from theory.examples import random_mdp
 from theory.mdp import FiniteMDP
+from theory.numerics import UNIT_ROUNDOFF as U
 
 LP_BACKENDS = ("highs", "clarabel", "cvxpy", "highs-dual", "structured")
 
@@ -74,6 +75,11 @@ def lp_matches_value_iteration(instance):
     while the backend did deliver. So neither a backend that missed its accuracy nor a wrong
     reference can pass on a loose bound.
 
+    Part ``reported_duality_gap``: the gap the result reports, against
+    :math:`|c^\top V - \sum_{s,a}\lambda(s,a)R(s,a)|` recomputed here from its ``V`` and
+    ``occupancy`` (to the rounding of the two sums, :math:`2(SA + 2)u` times their terms): a
+    certificate users read, which no comparison above uses.
+
     Margin: the smallest of :math:`1 - e/\text{tol}` over the three comparisons and the promise
     parts.
     """
@@ -105,7 +111,13 @@ def lp_matches_value_iteration(instance):
         loss = tol_policy = np.nan
         ev_bound = 0.0
         policy_part = -1.0
+    occupied = np.where(mdp.available, lp.occupancy, 0.0)
+    terms = float(np.abs(c) @ np.abs(lp.V)) + float(np.abs(occupied * mdp.R).sum())
+    gap = abs(float(c @ lp.V) - float((occupied * mdp.R).sum()))
     margin, parts = margin_parts(
+        reported_duality_gap=within(
+            abs(lp.duality_gap - gap), 2 * (mdp.n_states * mdp.n_actions + 2) * U * terms
+        ),
         value_vs_pi=within(e_pi, tol_pi),
         value_vs_vi=within(e_vi, tol_vi),
         occupancy_policy=policy_part,

@@ -165,3 +165,18 @@ def test_certificate_span_computed_as_zero(monkeypatch, caught, rewritten):
     monkeypatch.setattr(solvers.dp, "_certificate", zero_span)
     assert dp_claims.certify is solvers.dp.certify  # certify looks _certificate up in solvers.dp
     caught("greedy-policy-loss-bound")
+
+
+def test_bellman_lp_dual_objective_without_the_occupancy(monkeypatch, caught, rewritten):
+    """The Bellman LP's dual objective summed over R alone (the occupancy dropped): its
+    reported duality gap is then wrong, and no comparison of values or policies sees it."""
+    import solvers.bellman_lp
+
+    wrong = rewritten(
+        solvers.bellman_lp,
+        "bellman_lp_certificate",
+        "float((lam * mdp.R).sum())",
+        "float((mdp.R).sum())",
+    )
+    monkeypatch.setattr(solvers.bellman_lp, "bellman_lp_certificate", wrong)
+    caught("bellman-lp-equals-value-iteration")
