@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import enum
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,17 +108,23 @@ class Transitions:
         )
 
 
-def _check_transitions(data, n_states, name="transitions"):
+def _check_transitions(data, n_states, name="transitions", rows="Phi has {n} rows"):
+    """The transitions, checked against the ``n_states`` states the features describe
+    (``rows``: how the features give that number, for the message: too few feature rows is
+    the features' fault as often as the data's)."""
     if not isinstance(data, Transitions):
         raise InvalidArgumentError(f"{name} must be Transitions, got {type(data).__name__}")
     if len(data) == 0:
         raise InvalidArgumentError(f"{name} is empty")
     for field in ("states", "next_states"):
         values = getattr(data, field)
-        if values.min() < 0 or values.max() >= n_states:
+        if values.min() < 0:
+            raise InvalidArgumentError(f"{name}.{field} holds a negative state {int(values.min())}")
+        if values.max() >= n_states:
             raise InvalidArgumentError(
-                f"{name}.{field} holds states outside [0, {n_states}): "
-                f"{int(values.min())}..{int(values.max())}"
+                f"{name}.{field} visits state {int(values.max())}, but "
+                f"{rows.format(n=n_states)} (states 0..{n_states - 1}): the features need a "
+                "row for every state the data visit"
             )
     return data
 
@@ -247,7 +254,8 @@ def expected_pair_transitions(mdp, mu):
 @dataclass(frozen=True)
 class LSTDResult(ResultCore):
     """``theta`` and the system ``A theta = b`` it solves (``A + ridge I`` with a ridge), the
-    numerical ``rank`` of ``A`` and its 2-norm condition number, ``status``, ``seconds``."""
+    numerical ``rank`` of ``A`` and its 1-norm condition number as LAPACK estimates it from the
+    solve's LU factorization (``gecon``), ``status``, ``seconds``."""
 
     theta: np.ndarray
     A: np.ndarray
@@ -298,16 +306,27 @@ def _lstd_system(rows, next_rows, rewards, weights, Phi, gamma, lam, contiguous)
 
 
 def _solve_system(A, b, ridge, start, throw, caller):
+    r"""Solve ``A theta = b`` (``A + ridge I`` with a ridge) by one LU factorization, which also
+    gives the condition estimate (LAPACK's ``gecon``, 1-norm); the rank is computed, by a
+    column-pivoted QR, only when that estimate calls ``A`` numerically singular
+    (:math:`1/\kappa_1 \le K u`: numpy's ``matrix_rank`` cutoff in the 1-norm). A full SVD for
+    the rank alone took 234 s at 5000 features; the LU is the solve's own work."""
+    import scipy.linalg as sla
+
     K = A.shape[0]
-    singular_values = np.linalg.svd(A, compute_uv=False)
-    # the rank by numpy.linalg.matrix_rank's rule, from the same singular values
-    cutoff = singular_values[0] * max(A.shape) * np.finfo(float).eps
-    rank = int((singular_values > cutoff).sum())
-    condition = (
-        float(singular_values[0] / singular_values[-1]) if singular_values[-1] > 0 else np.inf
-    )
-    M = A + ridge * np.eye(K) if ridge else A
-    if rank < K and not ridge:
+    with warnings.catch_warnings():  # an exactly singular A is diagnosed below, by its rank
+        warnings.simplefilter("ignore", sla.LinAlgWarning)
+        lu = sla.lu_factor(A, check_finite=False)
+    (rcond, info) = sla.lapack.dgecon(lu[0], float(np.abs(A).sum(axis=0).max()), norm="1")
+    condition = float(1.0 / rcond) if rcond > 0 else np.inf
+    singular = not rcond > K * np.finfo(float).eps
+    if singular:
+        diagonal = np.abs(np.diag(sla.qr(A, mode="r", pivoting=True, check_finite=False)[0]))
+        cutoff = (diagonal[0] if diagonal.size else 0.0) * K * np.finfo(float).eps
+        rank = int((diagonal > cutoff).sum())
+    else:
+        rank = K
+    if singular and not ridge:
         result = LSTDResult(
             np.full(K, np.nan),
             A,
@@ -320,7 +339,10 @@ def _solve_system(A, b, ridge, start, throw, caller):
             f"rank {rank} of {K} features",
         )
         return finish(result, throw, caller)
-    theta = np.linalg.solve(M, b)
+    if ridge:
+        theta = np.linalg.solve(A + ridge * np.eye(K), b)
+    else:
+        theta = sla.lu_solve(lu, b, check_finite=False)
     detail = f"solved A + {ridge:g} I" if ridge else ""
     result = LSTDResult(
         theta,
@@ -480,7 +502,7 @@ def lstdq(transitions, Phi, gamma, policy, *, ridge=0.0, throw=True):
     if Phi.shape[0] % S:
         raise InvalidArgumentError(f"Phi has {Phi.shape[0]} rows, not a multiple of S = {S}")
     A_count = Phi.shape[0] // S
-    data = _check_transitions(transitions, S)
+    data = _check_transitions(transitions, S, rows="the policy has {n} entries (one per state)")
     if data.actions.min() < 0 or data.actions.max() >= A_count:
         raise InvalidArgumentError(f"transitions.actions holds actions outside [0, {A_count})")
     rows = data.states * A_count + data.actions

@@ -473,20 +473,35 @@ def _stage(pomdp, alpha, stage, pruning, tol, lp, max_vectors):
 def exact_backup(pomdp, value, beliefs):
     """:math:`(HV)(b) = \\max_a [b^\\top R_a + \\gamma\\sum_o P(o\\mid b,a) V(b_{a,o})]` at each
     belief, from the belief update (observations of probability 0 contribute 0); ``value`` is
-    a callable on an ``(n, S)`` array."""
+    a callable on an ``(n, S)`` array, row by row, called once with the successor beliefs of
+    every action and observation stacked (so a recursion of depth ``H`` makes ``H`` calls, not
+    :math:`(AZ)^H`)."""
     B = pomdp.check_beliefs(beliefs)
-    best = np.full(B.shape[0], -np.inf)
-    for a in range(pomdp.n_actions):
-        total = B @ pomdp.R[:, a]
+    A, Z = pomdp.n_actions, pomdp.n_observations
+    successors, probabilities, seen_masks = [], [], []
+    for a in range(A):
         predicted = pomdp.predict(B, a, validate=False)
-        for o in range(pomdp.n_observations):
+        for o in range(Z):
             joint = predicted * pomdp.observation(a)[:, o]
             p = joint.sum(axis=1)
             seen = p > 0
+            successors.append(joint[seen] / p[seen, None])
+            probabilities.append(p)
+            seen_masks.append(seen)
+    stacked = np.concatenate(successors) if successors else np.zeros((0, pomdp.n_states))
+    futures = value(stacked) if stacked.shape[0] else np.zeros(0)
+    best = np.full(B.shape[0], -np.inf)
+    offset = 0
+    for a in range(A):
+        total = B @ pomdp.R[:, a]
+        for o in range(Z):
+            k = a * Z + o
+            seen = seen_masks[k]
             if seen.any():
                 future = np.zeros(B.shape[0])
-                future[seen] = value(joint[seen] / p[seen, None])
-                total = total + pomdp.gamma * p * future
+                future[seen] = futures[offset : offset + successors[k].shape[0]]
+                offset += successors[k].shape[0]
+                total = total + pomdp.gamma * probabilities[k] * future
         best = np.maximum(best, total)
     return best
 
@@ -622,6 +637,11 @@ def value_iteration(
     return finish(result, throw, "value_iteration")
 
 
+# The belief-tree recursion's last level, in beliefs (each S floats): 2e7 Tiger beliefs are
+# 320 MB; past it the alpha-vector solver is the way to an exact value.
+BELIEF_TREE_MAX_BELIEFS = 20_000_000
+
+
 def belief_tree_value(pomdp, belief, horizon):
     """The optimal ``horizon``-step value at ``belief`` by the exact recursion over actions and
     observations (cost :math:`(AZ)^H`): the best policy tree at that belief, found without
@@ -629,6 +649,14 @@ def belief_tree_value(pomdp, belief, horizon):
     check_pomdp(pomdp)
     H = integer(horizon, "horizon", minimum=0)
     B = pomdp.check_beliefs(belief)
+    deepest = B.shape[0] * (pomdp.n_actions * pomdp.n_observations) ** max(H - 1, 0)
+    if deepest > BELIEF_TREE_MAX_BELIEFS:
+        raise InvalidArgumentError(
+            f"the belief tree of horizon {H} holds up to {deepest:,} beliefs at its last level "
+            f"((A Z)^(H-1) = ({pomdp.n_actions} x {pomdp.n_observations})^{H - 1} per starting "
+            f"belief), more than BELIEF_TREE_MAX_BELIEFS={BELIEF_TREE_MAX_BELIEFS:,}: use "
+            "value_iteration (alpha-vectors, exact at every belief) or a shorter horizon"
+        )
 
     def value(beliefs, t):
         if t == 0:

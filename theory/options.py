@@ -148,26 +148,60 @@ def check_option(mdp, option):
     return init, beta, pi
 
 
+# Largest dense block of an option model computed (rows x stopping states): 8 bytes each.
+OPTION_MODEL_MAX_ENTRIES = 200_000_000
+
+
 def option_model(mdp, option):
-    """The exact multi-time model of ``option`` (module docstring) by one sparse LU solve;
-    raises as :func:`check_option`."""
+    r"""The exact multi-time model of ``option`` (module docstring) by one sparse LU solve;
+    raises as :func:`check_option`.
+
+    Only the columns of the states where the option may stop (:math:`\beta > 0`) and the rows
+    of the states where it may start can be non-zero, so the solve is done for the fewer of
+    the two (right-hand sides for the stopping states, or the transposed system for the
+    starting states) and the model is stored sparse: a hallway option of a 10^4-state grid
+    takes a few columns, not a dense :math:`S \times S` solve (98 s and 2 GB before). An
+    option that stops everywhere (a primitive action) needs no solve. A dense block beyond
+    :data:`OPTION_MODEL_MAX_ENTRIES` entries is refused with its size.
+    """
     check_mdp(mdp)
     init, beta, pi = check_option(mdp, option)
     S = mdp.n_states
     P = mdp.policy_matrix(pi, validate=False)
     r = mdp.policy_reward(pi)
     gamma = mdp.gamma
+    stops = np.flatnonzero(beta > 0)
+    starts = np.flatnonzero(init)
+    stop = sp.csc_array(gamma * (P[:, stops] @ sp.diags_array(beta[stops])))
     continuing = P @ sp.diags_array(1.0 - beta)
-    M = sp.csc_array(sp.identity(S) - gamma * continuing)
-    lu = spla.splu(M)
-    reward = lu.solve(r)
-    stop = (gamma * (P @ sp.diags_array(beta))).toarray()
-    transition = lu.solve(stop)
-    transition[np.abs(transition) < 1e-300] = 0.0
+    continuing.eliminate_zeros()
+    if continuing.nnz == 0:  # stops after one step wherever it is: no solve
+        reward, block = r.copy(), sp.csr_array(stop)[starts]
+    else:
+        entries = min(stops.size, starts.size) * S
+        if entries > OPTION_MODEL_MAX_ENTRIES:
+            raise InvalidArgumentError(
+                f"the model of option {option.name!r} needs a dense block of {entries:,} "
+                f"entries ({entries * 8 / 2**30:.1f} GiB: {starts.size} starting states, "
+                f"{stops.size} stopping states, {S} states), more than OPTION_MODEL_MAX_ENTRIES"
+                f"={OPTION_MODEL_MAX_ENTRIES:,}; give the option fewer starting or stopping states"
+            )
+        lu = spla.splu(sp.csc_array(sp.identity(S) - gamma * continuing))
+        reward = lu.solve(r)
+        if stops.size <= starts.size:
+            block = lu.solve(stop.toarray())[starts] if stops.size else np.zeros((starts.size, 0))
+        else:
+            unit = np.zeros((S, starts.size))
+            unit[starts, np.arange(starts.size)] = 1.0
+            block = (stop.T @ lu.solve(unit, trans="T")).T
+        block[np.abs(block) < 1e-300] = 0.0
+    block = sp.coo_array(block)
+    transition = sp.csr_array((block.data, (starts[block.row], stops[block.col])), shape=(S, S))
+    transition.eliminate_zeros()
     mask = init.astype(float)
     return OptionModel(
         reward=reward * mask,
-        transition=sp.csr_array(transition * mask[:, None]),
+        transition=transition,
         initiation=init.copy(),
         name=option.name,
     )

@@ -95,6 +95,12 @@ def _e3_defaults(**options):
     return e3_defaults(MDP, **options)
 
 
+def _belief_tree(horizon):
+    from solvers.pomdp import belief_tree_value
+
+    return belief_tree_value(TIGER, TIGER.initial, horizon)
+
+
 CASES = {
     "complex P in from_dense": (
         lambda: FiniteMDP.from_dense(P_ASS + 0j, R, 0.9),
@@ -509,6 +515,11 @@ CASES = {
         lambda: _e3_defaults(epsilon=0),
         InvalidArgumentError,
         "epsilon must be a finite number > 0, got 0",
+    ),
+    "a belief tree too deep for memory": (
+        lambda: _belief_tree(12),
+        InvalidArgumentError,
+        "holds up to 362,797,056 beliefs at its last level",
     ),
     "memoryless policy of the wrong length": (
         lambda: memoryless_value(TIGER, [0, 1], 2),

@@ -275,3 +275,64 @@ def test_option_model_claim_on_a_constant_reward():
     instance["mdp"] = FiniteMDP.from_dense(P, np.full(mdp.R.shape, 0.7), mdp.gamma, layout="SAS")
     outcome = model_simulation_margin(instance)
     assert np.isfinite(outcome.margin) and outcome.margin >= 0
+
+
+def _dense_option_model(mdp, option):
+    """The model by its definition, densely: (I - gamma P diag(1 - beta))^-1 applied to the
+    reward and to gamma P diag(beta), rows outside the initiation set zeroed."""
+    pi = option.policy
+    P = mdp.policy_matrix(pi).toarray()
+    r = mdp.policy_reward(pi)
+    beta = option.termination
+    M = np.eye(mdp.n_states) - mdp.gamma * P * (1 - beta)[None, :]
+    mask = option.initiation.astype(float)
+    reward = np.linalg.solve(M, r) * mask
+    transition = np.linalg.solve(M, mdp.gamma * P * beta[None, :]) * mask[:, None]
+    return reward, transition
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_sparse_option_model_equals_its_dense_definition(seed):
+    """The model is solved only on the stopping states' columns, or the starting states' rows
+    by the transposed system, whichever is fewer: both branches against the dense formula."""
+    from theory.examples import random_mdp
+    from theory.options import Option, option_model
+
+    rng = np.random.default_rng(seed)
+    S = int(rng.integers(3, 12))
+    mdp = random_mdp(rng, S, 2, gamma=0.9)
+    stops = rng.random(S) < (0.2 if seed % 2 else 0.8)  # few stopping states, or many
+    stops[rng.integers(S)] = True
+    beta = np.where(stops, rng.uniform(0.2, 1.0, S), 0.0)
+    init = rng.random(S) < (0.8 if seed % 2 else 0.2)
+    init[rng.integers(S)] = True
+    option = Option(init, rng.integers(2, size=S), beta, name="random")
+    model = option_model(mdp, option)
+    reward, transition = _dense_option_model(mdp, option)
+    np.testing.assert_allclose(model.reward, reward, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(model.transition.toarray(), transition, rtol=1e-10, atol=1e-12)
+
+
+def test_an_option_that_always_stops_needs_no_solve_and_is_one_step():
+    from theory.examples import random_mdp
+    from theory.options import option_model, primitive_options
+
+    mdp = random_mdp(np.random.default_rng(1), 6, 3, gamma=0.8)
+    for option in primitive_options(mdp):
+        model = option_model(mdp, option)
+        reward, transition = _dense_option_model(mdp, option)
+        np.testing.assert_allclose(model.transition.toarray(), transition, atol=1e-15)
+        np.testing.assert_allclose(model.reward, reward, atol=1e-15)
+
+
+def test_an_option_model_too_large_for_memory_is_refused_with_its_size(monkeypatch):
+    import theory.options
+    from theory.errors import InvalidArgumentError
+    from theory.examples import random_mdp
+    from theory.options import Option, option_model
+
+    mdp = random_mdp(np.random.default_rng(2), 30, 2, gamma=0.9)
+    option = Option(np.ones(30, bool), np.zeros(30, int), np.full(30, 0.5), name="everywhere")
+    monkeypatch.setattr(theory.options, "OPTION_MODEL_MAX_ENTRIES", 100)
+    with pytest.raises(InvalidArgumentError, match="needs a dense block of 900 entries"):
+        option_model(mdp, option)
