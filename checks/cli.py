@@ -417,18 +417,49 @@ def _print_unavailable(stream):
 
 def _execute(args, store, run_id, seed, budget, plan, *, created):
     """Run the trials of ``plan`` not yet stored in ``run_id``, storing each as it finishes.
-    Returns ``(run_id, summaries)``, or the exit code of an interrupted run. A run
+    Returns ``(run_id, summaries)``, or the exit code of an interrupted run (at any moment
+    after the run was recorded, imports included: it can always be resumed). A run
     ``created`` by this command that stored nothing when its engine failed to start is
     removed."""
+    try:
+        return _run_pending(args, store, run_id, seed, budget, plan, created=created)
+    except KeyboardInterrupt:
+        stored = len(store.done(run_id))
+        print(
+            f"interrupted: {stored} trials of run {run_id} are stored in {args.store}; "
+            f"continue with `theorem-check run --resume --store {shlex.quote(args.store)}`",
+            file=sys.stderr,
+        )
+        return 130
+
+
+def _run_pending(args, store, run_id, seed, budget, plan, *, created):
+    import bisect
+    import collections
+    import itertools
+
     from checks.runner import run_trials
     from theory.errors import InvalidArgumentError
 
     workers = 1 if args.workers is None else args.workers
     done = store.done(run_id)
-    tasks = [(cid, t) for cid, n in plan.items() for t in range(n) if (cid, t) not in done]
-    bar = _progress(tasks, quiet=args.json)
-    if tasks:
-        bar.set_postfix_str(tasks[0][0])
+    stored = collections.Counter(cid for cid, trial in done if trial < plan.get(cid, 0))
+    pending = {cid: n - stored[cid] for cid, n in plan.items() if n > stored[cid]}
+    # generated as they are dispatched: a run of 10^9 trials must not build them all first
+    tasks = (
+        (cid, t) for cid, n in pending.items() for t in range(plan[cid]) if (cid, t) not in done
+    )
+    ends = list(itertools.accumulate(pending.values()))
+    claims = list(pending)
+
+    def claim_of_next():
+        """The claim the next trial belongs to (in task order, which the serial engine
+        follows; the parallel engines run several claims at once)."""
+        return claims[bisect.bisect_right(ends, bar.n)]
+
+    bar = _progress(pending, quiet=args.json)
+    if pending:
+        bar.set_postfix_str(claim_of_next())
     try:
         for record in run_trials(
             tasks,
@@ -441,19 +472,11 @@ def _execute(args, store, run_id, seed, budget, plan, *, created):
         ):
             store.add_trial(run_id, record)
             bar.update(1, record)
-            # the claim the next trial belongs to (in task order, which the serial engine
-            # follows; the parallel engines run several claims at once)
-            if bar.n < len(tasks):
-                bar.set_postfix_str(tasks[bar.n][0])
+            if bar.n < ends[-1]:
+                bar.set_postfix_str(claim_of_next())
     except KeyboardInterrupt:
         bar.close()
-        stored = len(store.done(run_id))
-        print(
-            f"interrupted: {stored} trials of run {run_id} are stored in {args.store}; "
-            f"continue with `theorem-check run --resume --store {shlex.quote(args.store)}`",
-            file=sys.stderr,
-        )
-        return 130
+        raise
     except (ImportError, InvalidArgumentError) as exc:  # the engine could not start
         bar.close()
         if created:
@@ -627,12 +650,10 @@ class _ClaimLog(_NoBar):
     """In place of the bar when stderr is not a terminal (a log file, CI): one line per claim
     as its last trial finishes, so that a long run shows its progress there too."""
 
-    def __init__(self, tasks, stream):
+    def __init__(self, pending, stream):
         self.n, self.stream = 0, stream
-        self.left, self.tally = {}, {}
-        for claim_id, _ in tasks:
-            self.left[claim_id] = self.left.get(claim_id, 0) + 1
-        self.total = len(tasks)
+        self.left, self.tally = dict(pending), {}
+        self.total = sum(pending.values())
 
     def update(self, n, record=None):
         self.n += n
@@ -681,14 +702,14 @@ class _Bar:
         self._bar.close()
 
 
-def _progress(tasks, *, quiet=False):
-    """What ``run`` shows while it works: nothing when ``quiet``, a bar on a terminal, a
-    line per finished claim otherwise."""
+def _progress(pending, *, quiet=False):
+    """What ``run`` shows while it works (``pending``: trials to run per claim, in run order):
+    nothing when ``quiet``, a bar on a terminal, a line per finished claim otherwise."""
     if quiet:
         return _NoBar()
     if not sys.stderr.isatty():
-        return _ClaimLog(tasks, sys.stderr)
-    return _Bar(len(tasks))
+        return _ClaimLog(pending, sys.stderr)
+    return _Bar(sum(pending.values()))
 
 
 def _output_folder(path, option):
@@ -807,7 +828,7 @@ def cmd_paper(args):
 def cmd_demo(args):
     from checks.demo import demo, print_table
 
-    mdp, rows = demo(args.states, args.actions, args.successors, args.gamma, args.seed)
+    mdp, rows, skipped = demo(args.states, args.actions, args.successors, args.gamma, args.seed)
     ok = all(r["agrees"] for r in rows)
     if args.json:
         _emit_json(
@@ -816,11 +837,12 @@ def cmd_demo(args):
                 "seed": args.seed,
                 "instance": repr(mdp),
                 "solvers": rows,
+                "skipped": skipped,
                 "verdict": "as-expected" if ok else "unexpected",
             }
         )
     else:
-        print_table(mdp, rows, sys.stderr)
+        print_table(mdp, rows, sys.stderr, skipped)
         print(
             "all solvers agree within their certified bounds"
             if ok

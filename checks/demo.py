@@ -13,6 +13,8 @@ GENERIC_LP_MAX_STATES = 5000  # beyond this the generic LP backends take minutes
 
 
 def demo(n_states, n_actions, n_successors, gamma, seed):
+    """Solve one random MDP with every solver: ``(mdp, rows, skipped)``, ``skipped`` mapping
+    each solver not run to the reason (said, never dropped silently)."""
     from solvers.bellman_lp import bellman_lp
     from solvers.dp import modified_policy_iteration, policy_iteration, value_iteration
     from theory.examples import random_mdp
@@ -20,7 +22,7 @@ def demo(n_states, n_actions, n_successors, gamma, seed):
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     mdp = random_mdp(rng, n_states, n_actions, n_successors=n_successors, gamma=gamma)
     reference = policy_iteration(mdp, throw=False)
-    rows = []
+    rows, skipped = [], {}
 
     def record(name, result, gap=float("nan")):
         # a DP result and a Bellman-LP result share V, value_error_bound, seconds, status
@@ -52,13 +54,17 @@ def demo(n_states, n_actions, n_successors, gamma, seed):
         record(name, r)
     for backend in ("structured", "highs", "clarabel", "cvxpy"):
         if backend != "structured" and mdp.n_states > GENERIC_LP_MAX_STATES:
+            skipped[f"bellman_lp[{backend}]"] = (
+                f"not run above GENERIC_LP_MAX_STATES={GENERIC_LP_MAX_STATES} states (the "
+                f"generic LP backends take minutes there: benchmarks/mdp_solvers.py)"
+            )
             continue
         r = bellman_lp(mdp, backend=backend, throw=False)
         record(f"bellman_lp[{backend}]", r, r.duality_gap)
-    return mdp, rows
+    return mdp, rows, skipped
 
 
-def print_table(mdp, rows, stream):
+def print_table(mdp, rows, stream, skipped=None):
     print(f"demo: {mdp!r}", file=stream)
     print(
         f"{'method':<28}{'status':<12}{'seconds':>9}{'|V-V_PI|':>11}{'residual':>11}"
@@ -73,3 +79,5 @@ def print_table(mdp, rows, stream):
             f"{'yes' if r['agrees'] else 'NO'}",
             file=stream,
         )
+    for name, reason in (skipped or {}).items():
+        print(f"{name:<28}{reason}", file=stream)

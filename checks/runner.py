@@ -23,6 +23,7 @@ loky's workers outlive a kill -9 of their parent otherwise (with their resource 
 from __future__ import annotations
 
 import os
+import signal
 import threading
 import time
 import traceback
@@ -105,6 +106,35 @@ def _worker_trial(claim_id, root_seed, trial, budget, n_trials):
     return run_trial(claim_id, root_seed, trial, budget, n_trials)
 
 
+def _started_pool(workers):
+    """A joblib ``Parallel`` (loky) whose worker processes are already running, started with
+    SIGINT ignored: Ctrl-C reaches the terminal's whole process group, and the parent, which
+    stores what finished and stops the workers, is the one that must see it (a worker starting
+    up printed its own KeyboardInterrupt traceback). Starting them eagerly uses loky's
+    ``_ensure_executor_running``; without it they start on the first trial, as before. The
+    parent ignores Ctrl-C only while they start."""
+    from joblib import Parallel
+
+    parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        parallel.__enter__()
+        executor = getattr(parallel._backend, "_workers", None)
+        start = getattr(executor, "_ensure_executor_running", None)
+        if start is not None:
+            start()
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    return parallel
+
+
+# trials submitted to a dask scheduler ahead of their results (its workers' queues stay full
+# while the client holds a bounded number of futures)
+DASK_IN_FLIGHT = 1000
+
+
 def _check_engine(engine, workers):
     if engine not in ENGINES:
         raise InvalidArgumentError(f"engine must be one of {ENGINES}, got {engine!r}")
@@ -112,23 +142,32 @@ def _check_engine(engine, workers):
 
 
 def run_trials(tasks, *, root_seed, budget, engine="serial", workers=1, scheduler=None, plan=None):
-    """Run ``tasks`` (a list of ``(claim_id, trial)``) and yield records as they finish.
+    """Run ``tasks`` (an iterable of ``(claim_id, trial)``, consumed as trials are dispatched,
+    so it may be a generator of any length) and yield records as they finish.
 
     ``plan`` maps a claim id to its number of trials in this run (default: the budget's)."""
+    import itertools
+
     _check_engine(engine, workers)
-    if not tasks:
+    tasks = iter(tasks)
+    first = next(tasks, None)
+    if first is None:
         return
+    tasks = itertools.chain([first], tasks)
     plan = plan or {}
     if engine == "serial":
         for claim_id, trial in tasks:
             yield run_trial(claim_id, root_seed, trial, budget, plan.get(claim_id))
     elif engine == "joblib":
-        from joblib import Parallel, delayed
+        from joblib import delayed
 
-        parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")
-        yield from parallel(
-            delayed(_worker_trial)(c, root_seed, t, budget, plan.get(c)) for c, t in tasks
-        )
+        parallel = _started_pool(workers)
+        try:
+            yield from parallel(
+                delayed(_worker_trial)(c, root_seed, t, budget, plan.get(c)) for c, t in tasks
+            )
+        finally:
+            parallel.__exit__(None, None, None)
     else:
         from dask.distributed import Client, LocalCluster, as_completed
 
@@ -152,11 +191,19 @@ def run_trials(tasks, *, root_seed, budget, engine="serial", workers=1, schedule
                     f"{SCHEDULER_TIMEOUT}): {type(exc).__name__}: {exc}"
                 ) from None
         try:
-            futures = [
-                client.submit(run_trial, c, root_seed, t, budget, plan.get(c), pure=False)
-                for c, t in tasks
-            ]
-            for future in as_completed(futures):
+            # a window of trials in flight, refilled as they finish, not every future at once
+            def submit(task):
+                claim_id, trial = task
+                return client.submit(
+                    run_trial, claim_id, root_seed, trial, budget, plan.get(claim_id), pure=False
+                )
+
+            window = [submit(task) for task in itertools.islice(tasks, DASK_IN_FLIGHT)]
+            finished = as_completed(window)
+            for future in finished:
+                following = next(tasks, None)
+                if following is not None:
+                    finished.add(submit(following))
                 yield future.result()
         finally:
             client.close()

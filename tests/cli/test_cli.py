@@ -457,7 +457,7 @@ def test_progress_bar_names_the_claim_of_the_next_trial(monkeypatch, tmp_path):
             self.names.append(text)
 
     bar = RecordingBar()
-    monkeypatch.setattr(cli, "_progress", lambda tasks, quiet: bar)
+    monkeypatch.setattr(cli, "_progress", lambda pending, quiet: bar)
     ids = ["bellman-operator-contraction", "greedy-policy-loss-bound"]
     assert main(["run", *ids, "--trials", "2", "--store", str(tmp_path / "s.sqlite")]) == 0
     assert bar.names == [ids[0], ids[0], ids[1], ids[1]]
@@ -559,3 +559,17 @@ def test_run_prints_a_line_per_finished_claim_when_stderr_is_not_a_terminal(caps
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].startswith(f"[3/6] {SMALL[0]}: 3 held, 0 failed (")
     assert lines[1].startswith(f"[6/6] {SMALL[1]}: 3 held, 0 failed (")
+
+
+def test_demo_says_which_solvers_it_did_not_run(monkeypatch, capsys):
+    """Above its size limit the demo dropped the HiGHS, Clarabel and CVXPY rows silently."""
+    import checks.demo
+
+    monkeypatch.setattr(checks.demo, "GENERIC_LP_MAX_STATES", 5)
+    assert main(["demo", "--states", "8"]) == 0
+    err = capsys.readouterr().err
+    for backend in ("highs", "clarabel", "cvxpy"):
+        assert f"bellman_lp[{backend}]" in err and "not run above" in err
+    assert main(["demo", "--states", "8", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc["skipped"]) == {f"bellman_lp[{b}]" for b in ("highs", "clarabel", "cvxpy")}

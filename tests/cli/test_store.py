@@ -303,3 +303,78 @@ def test_a_store_that_is_a_folder_is_named(tmp_path, capsys):
     with pytest.raises(StoreError, match="is a folder"):
         ResultsStore(folder)
     shutil.rmtree(folder)
+
+
+def test_a_billion_trials_are_generated_as_they_run_not_listed_first(monkeypatch, tmp_path, capsys):
+    """`run --trials 1000000000` built a 7.6 GB task list before its first trial."""
+    import itertools
+
+    import checks.runner
+
+    original = checks.runner.run_trials
+
+    def two_then_interrupt(tasks, **options):
+        assert not isinstance(tasks, (list, tuple))
+        yield from itertools.islice(original(tasks, **options), 2)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(checks.runner, "run_trials", two_then_interrupt)
+    path = tmp_path / "s.sqlite"
+    began = time.perf_counter()
+    argv = ["run", "bellman-operator-contraction", "--trials", "1000000000", "--store", str(path)]
+    assert main(argv) == 130
+    assert time.perf_counter() - began < 30
+    assert "2 trials of run 1 are stored" in capsys.readouterr().err
+
+
+def test_run_trials_consumes_an_endless_task_stream_lazily():
+    import itertools
+
+    from checks.runner import run_trials
+
+    endless = (("bellman-operator-contraction", t) for t in itertools.count())
+    for engine, workers in (("serial", 1), ("joblib", 2)):
+        records = list(
+            itertools.islice(
+                run_trials(endless, root_seed=0, budget="quick", engine=engine, workers=workers),
+                3,
+            )
+        )
+        assert len(records) == 3
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals a process group")
+def test_ctrl_c_of_a_joblib_run_prints_no_worker_traceback(tmp_path):
+    """Ctrl-C signals the terminal's whole process group: the loky workers printed their own
+    KeyboardInterrupt tracebacks under the parent's clean message."""
+    path = str(tmp_path / "s.sqlite")
+    command = [
+        sys.executable,
+        "-m",
+        "checks.cli",
+        "run",
+        "bellman-lp-equals-value-iteration",
+        "--trials",
+        "400",
+        "--engine",
+        "joblib",
+        "--workers",
+        "2",
+        "--store",
+        path,
+    ]
+    proc = subprocess.Popen(
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert _wait_for(path, "SELECT COUNT(*) FROM trials", 4)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-3000:]
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err[-3000:]
+    assert "continue with `theorem-check run --resume" in err

@@ -143,9 +143,11 @@ def test_natural_gradient_step_multiplying_by_the_metric(monkeypatch, caught):
     import checks.claims.kl_fisher as module
     from solvers.steps import StepResult, derivatives
 
-    def natural_gradient_step(objective, x, metric, *, step_size=None, **kwargs):
+    def natural_gradient_step(objective, x, metric, *, step_size=None, eps=None, **kwargs):
         f, g, _ = derivatives(objective, x, hessian=False)
-        d = step_size * (metric @ g)
+        direction = metric @ g
+        scale = step_size if eps is None else np.sqrt(2 * eps / float(g @ direction))
+        d = scale * direction
         return StepResult(np.asarray(x, dtype=float) + d, d, f, g)
 
     monkeypatch.setattr(module, "natural_gradient_step", natural_gradient_step)

@@ -123,7 +123,7 @@ def test_demonstrations_are_checked_with_named_errors():
         r"takes action 1 in state 1, expert_policy\[1\] = 0",
     ):
         check_demonstrations(mdp, [demo([0, 1], [1, 1])], expert_policy=[1, 0])
-    with pytest.raises(InvalidArgumentError, match="smoothing must be non-negative"):
+    with pytest.raises(InvalidArgumentError, match="smoothing must be a finite number >= 0"):
         behavioural_cloning(mdp, [demo([0], [1])], smoothing=-1)
 
 
