@@ -13,6 +13,7 @@ match the scale of this LP, whose phase transition on the same grid is at λ* = 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from scipy import stats
 
 from checks.claim import Claim, Outcome, budgets
@@ -609,7 +610,7 @@ def cloning_margin(instance):
     S, A = mdp.n_states, mdp.n_actions
     rng = np.random.default_rng(instance["seed"])
     delta = instance["delta"]
-    violations, worst_share, estimator_error = 0, 0.0, 0.0
+    violations, worst_share, estimator_error, smoothed_error = 0, 0.0, 0.0, None
     for _ in range(instance["draws"]):
         demonstrations = sample_trajectories(
             mdp, expert, instance["horizon"], rng, runs=instance["runs"]
@@ -627,6 +628,8 @@ def cloning_margin(instance):
             float(np.abs(cloned.policy[seen] - frequencies).max()) if seen.any() else 0.0,
             0.0 if np.array_equal(cloned.visited, seen) else 1.0,  # a probability: at most 1
         )
+        if smoothed_error is None:  # once per trial: the smoothed estimator with a mask
+            smoothed_error = _smoothed_estimator_error(mdp, demonstrations, counted)
         visits = cloned.counts.sum(axis=1)
         violated = False
         for s in np.flatnonzero(cloned.visited):
@@ -641,6 +644,7 @@ def cloning_margin(instance):
     margin, parts = margin_parts(
         statement=(delta - lower) / delta,
         estimator=within(estimator_error, UNIT_ROUNDOFF),
+        smoothed_estimator=within(smoothed_error, UNIT_ROUNDOFF),
     )
     return Outcome(
         margin=margin,
@@ -657,6 +661,24 @@ def cloning_margin(instance):
         tolerance=delta,
         tolerance_note="Clopper-Pearson lower bound on the violation probability",
     )
+
+
+def _smoothed_estimator_error(mdp, demonstrations, counted):
+    r"""Part ``smoothed_estimator``: Laplace smoothing (1 per available action) on a copy of
+    the model where every action the demonstrations never took in a visited state is
+    unavailable (cloning reads only the availability). The cloned policy must be
+    :math:`(n(s, a) + 1)/(n(s) + |\mathcal A(s)|)` on available actions and 0 elsewhere,
+    recounted here; each entry one quotient of integers, correctly rounded. The claim's own
+    statement takes no smoothing and every action available: a mask forgotten in the smoothed
+    weights passed it."""
+    S, A = counted.shape
+    available = (counted > 0) | (counted.sum(axis=1, keepdims=True) == 0)
+    rows = sp.diags_array(available.ravel().astype(float)) @ mdp.P  # unavailable rows emptied
+    masked = FiniteMDP(rows, np.where(available, mdp.R, 0.0), mdp.gamma, available=available)
+    smoothed = behavioural_cloning(masked, demonstrations, smoothing=1.0)
+    weights = (counted + 1.0) * available
+    expected = weights / weights.sum(axis=1, keepdims=True)
+    return float(np.abs(smoothed.policy - expected).max())
 
 
 def compounding_instance(m, A):

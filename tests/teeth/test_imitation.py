@@ -143,3 +143,20 @@ def test_behavioural_cloning_dropping_the_last_pair_of_each_trajectory(monkeypat
 
     monkeypatch.setattr(imitation_claims, "behavioural_cloning", cloning)
     caught("behavioural-cloning-recovers-expert")
+
+
+def test_smoothed_cloning_that_forgets_the_availability_mask(monkeypatch, caught, rewritten):
+    """Laplace smoothing spread over every action, available or not: invisible without
+    smoothing (a count of an unavailable action is 0) and with every action available, which
+    is all the claim's statement takes; its smoothed-estimator part masks the model."""
+    import checks.claims.imitation as imitation_claims
+    import solvers.imitation
+
+    unmasked = rewritten(
+        solvers.imitation,
+        "behavioural_cloning",
+        "weights = (counts + smoothing) * available",
+        "weights = counts + smoothing",
+    )
+    monkeypatch.setattr(imitation_claims, "behavioural_cloning", unmasked)
+    caught("behavioural-cloning-recovers-expert")
