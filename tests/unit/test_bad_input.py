@@ -95,6 +95,18 @@ def _e3_defaults(**options):
     return e3_defaults(MDP, **options)
 
 
+def _lstd_with_two_feature_rows():
+    from solvers.linear_td import Transitions, lstd
+
+    data = Transitions(
+        states=np.array([0, 2]),
+        actions=np.array([0, 0]),
+        rewards=np.array([1.0, 0.0]),
+        next_states=np.array([1, 0]),
+    )
+    return lstd(data, np.eye(2), 0.9)
+
+
 def _belief_tree(horizon):
     from solvers.pomdp import belief_tree_value
 
@@ -515,6 +527,11 @@ CASES = {
         lambda: _e3_defaults(epsilon=0),
         InvalidArgumentError,
         "epsilon must be a finite number > 0, got 0",
+    ),
+    "LSTD with features for fewer states than the data visit": (
+        lambda: _lstd_with_two_feature_rows(),
+        InvalidArgumentError,
+        "transitions.states visits state 2, but Phi has 2 rows (states 0..1): the features need",
     ),
     "a belief tree too deep for memory": (
         lambda: _belief_tree(12),
