@@ -378,3 +378,23 @@ def test_ctrl_c_of_a_joblib_run_prints_no_worker_traceback(tmp_path):
     assert proc.returncode == 130, err[-3000:]
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err[-3000:]
     assert "continue with `theorem-check run --resume" in err
+
+
+def _sigint_disposition():
+    return signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+
+
+def test_joblib_workers_start_with_ctrl_c_ignored():
+    """The deterministic half of the test above: a worker that starts while Ctrl-C is pressed
+    must not be the one to see it (before, each started with Python's default handler and
+    printed a KeyboardInterrupt traceback when the signal came during its imports)."""
+    from joblib import delayed
+
+    from checks.runner import _started_pool
+
+    parallel = _started_pool(2)
+    try:
+        assert all(parallel(delayed(_sigint_disposition)() for _ in range(4)))
+    finally:
+        parallel.__exit__(None, None, None)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the parent's again
