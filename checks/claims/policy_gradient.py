@@ -47,7 +47,7 @@ from solvers.policy_gradient import (
     policy_gradient,
     softmax_policy,
 )
-from theory.errors import InvalidArgumentError
+from theory.errors import InvalidArgumentError, InvalidModelError
 from theory.numerics import UNIT_ROUNDOFF
 
 DISCOUNTS = (0.5, 0.9, 0.95)
@@ -654,6 +654,42 @@ def _steepest_ratio(lqr, K, next_K, kl):
     return ratio, 2 * epsilon**2 + 10 * m * n * UNIT_ROUNDOFF * cond
 
 
+def _unstable_gain_refused(lqr, K_star, K0):
+    r"""Part ``unstable_gain_refused``: a gain just past the edge of stability, with
+    :math:`\rho(\sqrt\gamma(A - BK)) = 1.002` by the eigenvalues computed here (found by
+    bisection on :math:`K^* + t(K_0 - K^*)`, or on a random direction if that one stays
+    stable), must be refused by :meth:`theory.lqr.LQR.evaluate`, whose cost would otherwise be
+    a finite number for an infinite one. No gain the descent visits comes near the edge, so
+    without this part a radius computed with :math:`\gamma` for :math:`\sqrt\gamma`
+    (:math:`\sqrt\gamma` times too small) changed nothing. +1 if refused, -1 if not; 1 when
+    no direction reaches the edge within :math:`10^6` times its length (nothing to test)."""
+
+    def radius(K):
+        return float(np.abs(np.linalg.eigvals(np.sqrt(lqr.gamma) * (lqr.A - lqr.B @ K))).max())
+
+    target = 1.002
+    rng = np.random.default_rng(0)
+    for direction in (K0 - K_star, rng.normal(size=K_star.shape)):
+        high = 1.0
+        while radius(K_star + high * direction) < target and high < 1e6:
+            high *= 2
+        if radius(K_star + high * direction) < target:
+            continue
+        low = 0.0
+        for _ in range(100):
+            middle = (low + high) / 2
+            if radius(K_star + middle * direction) < target:
+                low = middle
+            else:
+                high = middle
+        try:
+            lqr.evaluate(K_star + high * direction)
+        except InvalidModelError:
+            return 1.0
+        return -1.0
+    return 1.0
+
+
 def lqr_margin(instance):
     r"""Natural-gradient descent on the discounted LQR (Kakade 2001's LQR example; Fazel, Ge,
     Kakade & Mesbahi 2018) reaches the Riccati optimum, taking at every step the steepest
@@ -692,7 +728,7 @@ def lqr_margin(instance):
     definition :math:`\tilde\nabla J = F^{-1}\nabla J`; with :math:`F = I_m\otimes\Sigma_K/
     \sigma^2` and row-major vectors this is exact for the computed :math:`\Sigma_K`), within
     :math:`4(n + 2)u` times :math:`|F||\tilde\nabla J| + |\nabla J|` entrywise (the products'
-    round-off): the Fisher enters no other part.
+    round-off): the Fisher enters no other part. (vi) :func:`_unstable_gain_refused`.
     """
     from solvers.policy_gradient import lqr_descent
 
@@ -740,6 +776,7 @@ def lqr_margin(instance):
         float(np.abs(mapped - start.gradient.ravel()).max()),
         4 * (n + 2) * UNIT_ROUNDOFF * float((fisher_scale + np.abs(start.gradient.ravel())).max()),
     )
+    parts["unstable_gain_refused"] = _unstable_gain_refused(lqr, optimum.K, K0)
     margin, parts = margin_parts(**parts)
     return Outcome(
         margin=margin,

@@ -410,3 +410,19 @@ def test_lqr_finite_horizon_gradient_of_the_undiscounted_cost(monkeypatch, caugh
 
     monkeypatch.setattr(LQR, "finite_horizon", undiscounted_lookahead)
     caught("lqr-sampled-gradients-consistent")
+
+
+def test_lqr_spectral_radius_with_gamma_for_its_root(monkeypatch, caught, rewritten):
+    """The stability test of `LQR.evaluate` computing rho(gamma (A - BK)): a gain past the
+    edge of stability then gets a finite cost for an infinite one. No gain the descent visits
+    comes near the edge; the claim evaluates one just past it."""
+    import theory.lqr
+
+    wrong = rewritten(
+        theory.lqr,
+        "LQR.spectral_radius",
+        "closed = np.sqrt(self.gamma) * (self.A - self.B @ K)",
+        "closed = (self.gamma) * (self.A - self.B @ K)",
+    )
+    monkeypatch.setattr(theory.lqr.LQR, "spectral_radius", wrong)
+    caught("natural-gradient-lqr")
