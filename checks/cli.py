@@ -446,9 +446,7 @@ def _run_pending(args, store, run_id, seed, budget, plan, *, created):
     stored = collections.Counter(cid for cid, trial in done if trial < plan.get(cid, 0))
     pending = {cid: n - stored[cid] for cid, n in plan.items() if n > stored[cid]}
     # generated as they are dispatched: a run of 10^9 trials must not build them all first
-    tasks = (
-        (cid, t) for cid, n in pending.items() for t in range(plan[cid]) if (cid, t) not in done
-    )
+    tasks = ((cid, t) for cid in pending for t in range(plan[cid]) if (cid, t) not in done)
     ends = list(itertools.accumulate(pending.values()))
     claims = list(pending)
 
