@@ -478,6 +478,13 @@ def apprenticeship_margin(instance):
     a run that reaches 2000 iterations first (the method's rate is :math:`1/\varepsilon^2`)
     has its progress and matching checked on what it did, and its iteration count against the
     bound.
+    (c) ``mixture``: the coefficients the method returns are those of the point it
+    projected, :math:`\bar\mu = \sum_i c_i\mu_i` (the recursion :math:`c \leftarrow ((1 -
+    \theta)c, \theta)` is exact algebra for any :math:`\theta`), so the returned mixture is at
+    the method's last distance from :math:`\mu_E`, within :math:`8(n + k + 2)u\sqrt k` times
+    :math:`\sum|c_i|\lVert\mu_i\rVert_\infty + \lVert\mu_E\rVert_\infty` (:math:`n`
+    iterations of the recursion): part (b) measures :math:`d` from the coefficients, so wrong
+    coefficients only widened its allowance.
     Margin: the smallest part; (a) and (b) as 1 minus the share of the bound used."""
     mdp, Phi, start = instance["mdp"], instance["features"], instance["start"]
     gamma = mdp.gamma
@@ -535,7 +542,17 @@ def apprenticeship_margin(instance):
         d_error = np.sqrt(k) * (coefficients @ result.mu_errors + mu_E_error)
         allowed = (d + d_error) * np.linalg.norm(w) + bound + expert.error_bound
         matching = min(matching, 1.0 - gap / allowed)
-    margin, parts = margin_parts(progress=progress, matching=matching)
+    # (c) the mixture the method returns is the point it projected: its coefficients give
+    # mu-bar, so their distance to mu_E is the method's last distance (any theta)
+    returned = result.mus.T @ result.coefficients
+    scale = float(np.abs(result.coefficients) @ np.abs(result.mus).max(axis=1)) + float(
+        np.abs(mu_E).max()
+    )
+    mixture_tol = 8 * (iterations + k + 2) * u * np.sqrt(k) * scale
+    mixture = within(
+        abs(float(np.linalg.norm(returned - mu_E)) - float(result.distances[-1])), mixture_tol
+    )
+    margin, parts = margin_parts(progress=progress, matching=matching, mixture=mixture)
     return Outcome(
         margin=margin,
         quantities={

@@ -160,3 +160,23 @@ def test_smoothed_cloning_that_forgets_the_availability_mask(monkeypatch, caught
     )
     monkeypatch.setattr(imitation_claims, "behavioural_cloning", unmasked)
     caught("behavioural-cloning-recovers-expert")
+
+
+def test_projection_mixture_coefficients_with_theta_for_its_complement(
+    monkeypatch, caught, rewritten
+):
+    """The projection method's mixture weights updated as (theta c, theta) for ((1 - theta) c,
+    theta): the policies and the distances are unchanged, the mixture returned is not the
+    point projected; the matching part measured d from the coefficients and so widened its
+    own allowance."""
+    import checks.claims.imitation as imitation_claims
+    import solvers.imitation
+
+    wrong = rewritten(
+        solvers.imitation,
+        "projection_method",
+        "np.append((1 - theta) * coefficients[-1], theta)",
+        "np.append((theta) * coefficients[-1], theta)",
+    )
+    monkeypatch.setattr(imitation_claims, "projection_method", wrong)
+    caught("apprenticeship-feature-matching-bound")
