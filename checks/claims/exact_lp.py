@@ -75,10 +75,12 @@ def lp_matches_value_iteration(instance):
     while the backend did deliver. So neither a backend that missed its accuracy nor a wrong
     reference can pass on a loose bound.
 
-    Part ``reported_duality_gap``: the gap the result reports, against
-    :math:`|c^\top V - \sum_{s,a}\lambda(s,a)R(s,a)|` recomputed here from its ``V`` and
-    ``occupancy`` (to the rounding of the two sums, :math:`2(SA + 2)u` times their terms): a
-    certificate users read, which no comparison above uses.
+    Parts ``reported_duality_gap`` and ``reported_dual_residual``: the gap and the flow
+    residual the result reports, against :math:`|c^\top V - \sum_{s,a}\lambda(s,a)R(s,a)|`
+    and :math:`\max(\lVert\lambda\mathbf 1 - \gamma P^\top\lambda - c\rVert_\infty,
+    (-\min\lambda)^+)` recomputed here from its ``V`` and ``occupancy`` (to the rounding of
+    the sums, :math:`2(SA + 2)u` times their terms): certificates users read; the flow
+    residual also enters ``flow_promise``, where one computed too small would pass.
 
     Margin: the smallest of :math:`1 - e/\text{tol}` over the three comparisons and the promise
     parts.
@@ -114,9 +116,16 @@ def lp_matches_value_iteration(instance):
     occupied = np.where(mdp.available, lp.occupancy, 0.0)
     terms = float(np.abs(c) @ np.abs(lp.V)) + float(np.abs(occupied * mdp.R).sum())
     gap = abs(float(c @ lp.V) - float((occupied * mdp.R).sum()))
+    flow = occupied.sum(axis=1) - mdp.gamma * (mdp.P.T @ occupied.ravel()) - c
+    flow_terms = occupied.sum(axis=1) + mdp.gamma * (mdp.P.T @ np.abs(occupied).ravel()) + abs(c)
+    dual_residual = max(float(np.abs(flow).max()), max(0.0, -float(occupied.min())))
     margin, parts = margin_parts(
         reported_duality_gap=within(
             abs(lp.duality_gap - gap), 2 * (mdp.n_states * mdp.n_actions + 2) * U * terms
+        ),
+        reported_dual_residual=within(
+            abs(lp.dual_residual - dual_residual),
+            2 * (mdp.n_states * mdp.n_actions + 2) * U * float(flow_terms.max()),
         ),
         value_vs_pi=within(e_pi, tol_pi),
         value_vs_vi=within(e_vi, tol_vi),

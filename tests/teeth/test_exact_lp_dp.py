@@ -180,3 +180,19 @@ def test_bellman_lp_dual_objective_without_the_occupancy(monkeypatch, caught, re
     )
     monkeypatch.setattr(solvers.bellman_lp, "bellman_lp_certificate", wrong)
     caught("bellman-lp-equals-value-iteration")
+
+
+def test_bellman_lp_dual_residual_reported_as_the_smaller_term(monkeypatch, caught, rewritten):
+    """The Bellman LP's dual residual reported as the smaller of the flow error and the
+    negative part of the occupancy: a certificate that understates, which the flow promise
+    then accepts."""
+    import solvers.bellman_lp
+
+    wrong = rewritten(
+        solvers.bellman_lp,
+        "bellman_lp_certificate",
+        '"dual_residual": max(float(np.abs(flow).max())',
+        '"dual_residual": min(float(np.abs(flow).max())',
+    )
+    monkeypatch.setattr(solvers.bellman_lp, "bellman_lp_certificate", wrong)
+    caught("bellman-lp-equals-value-iteration")
