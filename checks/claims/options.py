@@ -158,7 +158,10 @@ def two_iterations_margin(instance):
     ``two_sweeps_bound`` holds the bound reported after two sweeps,
     :math:`m\lVert V_2 - V_1\rVert/(1-m)`, to what it claims: it covers
     :math:`\lVert V_2 - V^*_H\rVert` (within the fixed point's promise and a backup's
-    round-off)."""
+    round-off). Part ``reported_residual``: the last change that bound is made of, against
+    :math:`\lVert V_2 - V_1\rVert_\infty` recomputed from the sweeps' history (one
+    subtraction's rounding): a residual computed too large only loosened the bound, which
+    ``two_sweeps_bound`` cannot see."""
     domain = four_rooms(instance["goal"])
     mdp, H = domain.mdp, hallway_options(domain)
     exact = optimal_solution(mdp)
@@ -181,6 +184,10 @@ def two_iterations_margin(instance):
         certificate_within_promise=within(fixed.value_error_bound, promise),
         two_sweeps_bound=within(
             float(np.abs(two.V - fixed.V).max()), two.value_error_bound + promise + roundoff
+        ),
+        reported_residual=within(
+            abs(two.bellman_residual - float(np.abs(two.history[2] - two.history[1]).max())),
+            2 * np.finfo(float).eps * float(np.abs(two.history[1:]).max()),
         ),
         every_state_valued=1.0 if (two.V[non_goal] > 0).all() else -1.0,
         primitives_one_cell_per_sweep=1.0 if (primitive.V[far] == 0).all() else -1.0,

@@ -139,3 +139,23 @@ def test_smdp_sweeps_bound_over_one_plus_the_modulus(monkeypatch, caught, rewrit
         ),
     )
     caught("hallway-options-plan-in-two-iterations")
+
+
+def test_smdp_sweeps_residual_with_the_wrong_sign(monkeypatch, caught, rewritten):
+    """SMDP value iteration's fixed sweeps measuring |V_new + V|: the bound after two sweeps
+    is then far too loose, which a bound check passes."""
+    import checks.claims.options as option_claims
+    import solvers.options
+
+    wrong = rewritten(
+        solvers.options,
+        "smdp_value_iteration",
+        """            residual = float(np.abs(new - V).max())
+            V = new
+            history.append(V.copy())""",
+        """            residual = float(np.abs(new + V).max())
+            V = new
+            history.append(V.copy())""",
+    )
+    monkeypatch.setattr(option_claims, "smdp_value_iteration", wrong)
+    caught("hallway-options-plan-in-two-iterations")
