@@ -129,6 +129,13 @@ class ResultsStore:
             "damaged); pass another --store path"
         )
 
+    def _unwritable(self, exc):
+        """The :class:`StoreError` of a store that cannot be opened for writing."""
+        return StoreError(
+            f"cannot write to the results store {self.path}: {exc} (check the permissions of "
+            "the file and of its folder, or pass another --store path)"
+        )
+
     def _create_if_new(self):
         """Create the schema unless the database has one; a database with no table and no
         application id is new (SQLite creates the file empty, and a creation that did not
@@ -137,10 +144,7 @@ class ResultsStore:
         try:
             conn.execute("BEGIN IMMEDIATE")
         except sqlite3.OperationalError as exc:
-            raise StoreError(
-                f"cannot write to the results store {self.path}: {exc} (check the permissions "
-                "of the file and of its folder, or pass another --store path)"
-            ) from None
+            raise self._unwritable(exc) from None
         try:
             empty = conn.execute("SELECT count(*) FROM sqlite_master").fetchall()[0][0] == 0
             if empty and conn.execute("PRAGMA application_id").fetchall()[0][0] == 0:
@@ -189,11 +193,7 @@ class ResultsStore:
                 break
             except sqlite3.OperationalError as exc:
                 if "locked" not in str(exc) or time.monotonic() > deadline:
-                    raise StoreError(
-                        f"cannot write to the results store {self.path}: {exc} (check the "
-                        "permissions of the file and of its folder, or pass another --store "
-                        "path)"
-                    ) from None
+                    raise self._unwritable(exc) from None
                 time.sleep(0.01)
         self.conn.execute("PRAGMA synchronous=NORMAL")
 

@@ -18,6 +18,7 @@ from theory.errors import StoreError
 
 CHEAP = ["belief-update-bayes", "bellman-operator-contraction", "shaping-shifts-every-policy-value"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+CLI = [sys.executable, "-m", "checks.cli"]  # the command line, as a subprocess
 
 # One writer: open (creating if needed), record a run, store its trials. Only checks.store is
 # imported, so that many of these start within the same few milliseconds.
@@ -63,7 +64,7 @@ def test_processes_creating_one_new_store_at_once_keep_every_run(tmp_path):
 def test_two_command_line_runs_into_a_new_store_are_both_kept(tmp_path):
     """The issue's reproduction, with the command line itself."""
     path = str(tmp_path / "h.sqlite")
-    command = [sys.executable, "-m", "checks.cli", "run", *CHEAP, "--store", path]
+    command = [*CLI, "run", *CHEAP, "--store", path]
     runs = [
         subprocess.Popen([*command, "--seed", seed], stderr=subprocess.PIPE, text=True, env=ENV)
         for seed in ("5", "6")
@@ -116,17 +117,7 @@ def test_resume_after_a_kill_before_the_first_trial_resumes_the_killed_run(tmp_p
     path = str(tmp_path / "r.sqlite")
     assert main(["run", "belief-update-bayes", "--trials", "3", "--store", path]) == 0
     slow = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "checks.cli",
-            "run",
-            "bellman-lp-equals-value-iteration",
-            "--trials",
-            "3",
-            "--store",
-            path,
-        ],
+        [*CLI, "run", "bellman-lp-equals-value-iteration", "--trials", "3", "--store", path],
         stderr=subprocess.DEVNULL,
         env=ENV,
     )
@@ -135,7 +126,7 @@ def test_resume_after_a_kill_before_the_first_trial_resumes_the_killed_run(tmp_p
     slow.wait(timeout=60)
     stored = _count(path, "SELECT COUNT(*) FROM trials WHERE run_id = 2")[0][0]
     out = subprocess.run(
-        [sys.executable, "-m", "checks.cli", "run", "--resume", "--store", path, "--json"],
+        [*CLI, "run", "--resume", "--store", path, "--json"],
         capture_output=True,
         text=True,
         env=ENV,
@@ -349,9 +340,7 @@ def test_ctrl_c_of_a_joblib_run_prints_no_worker_traceback(tmp_path):
     KeyboardInterrupt tracebacks under the parent's clean message."""
     path = str(tmp_path / "s.sqlite")
     command = [
-        sys.executable,
-        "-m",
-        "checks.cli",
+        *CLI,
         "run",
         "bellman-lp-equals-value-iteration",
         "--trials",
