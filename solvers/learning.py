@@ -43,10 +43,11 @@ import enum
 import inspect
 import time
 from bisect import bisect_right
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from solvers import _tabular_kernel
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
@@ -319,12 +320,163 @@ class _TransitionSampler:
         return k, self.indices[k]
 
 
+def _sampler_arrays(mdp):
+    """The transition table as the compiled sampler reads it: cumulative probabilities, each
+    row's starting sum, row pointers and successors (as :class:`_TransitionSampler`
+    holds them)."""
+    P = mdp.P
+    cum = np.cumsum(P.data)
+    row_start = np.concatenate([[0.0], cum])[P.indptr[:-1]]
+    return cum, row_start, P.indptr.astype(np.int64), P.indices.astype(np.int64)
+
+
 def _run(mdp, method, *, throw, **options):
-    """Validate, then learn: the episode loop of Q-learning (``method="q"``) or Sarsa(0)."""
+    """Validate, then learn: Q-learning (``method="q"``) or Sarsa(0), by the compiled loop for
+    the ε-greedy policy and by the Python loop for a callable one (the same loop, the same
+    draws: :mod:`solvers._tabular_kernel`)."""
     began = time.perf_counter()
-    record = options["record"]
-    rng = options["rng"]
     setup = _settings(mdp, **options)
+    run = _run_in_python if setup.act is not None else _run_compiled
+    trace = run(mdp, method, setup, options["rng"], options["record"])
+    trace = replace(trace, seconds=time.perf_counter() - began)
+    return finish(trace, throw, "q_learning" if method == "q" else "sarsa")
+
+
+def _trace(Q, steps, returns, truncated, unlimited, record, states, actions, history, changes):
+    return LearningTrace(
+        Q=Q,
+        steps=steps,
+        returns=returns,
+        actions=np.asarray(actions, dtype=np.int64) if record else None,
+        states=np.asarray(states, dtype=np.int64) if record else None,
+        Q_history=np.asarray(history) if record else None,
+        truncated=truncated,
+        greedy_changes=np.asarray(changes, dtype=np.int64).reshape(-1, 3) if record else None,
+        status=_status(Q, truncated, unlimited),
+    )
+
+
+def _extended(table, schedule, needed, check=None):
+    """``table`` of ``schedule(1..m)`` extended to at least ``needed`` entries (doubling, so that
+    a run asks O(log n) times); a value ``check`` refuses is computed only when needed."""
+    values = table.tolist()
+    target = max(needed, 2 * len(values), 1024)
+    for n in range(len(values) + 1, target + 1):
+        value = schedule(n)
+        if check is not None and not 0 <= value <= 1:
+            if n <= needed:
+                check(schedule, n)
+            break
+        values.append(value)
+    return np.array(values, dtype=np.float64)
+
+
+def _run_compiled(mdp, method, setup, rng, record):
+    """The episode loop of :mod:`solvers._tabular_kernel`, extending its tables and records as
+    it asks."""
+    kernel = _tabular_kernel
+    S, A = mdp.n_states, mdp.n_actions
+    start = setup.start
+    if start is None:
+        start_mode, start_state, start_cdf = kernel.START_UNIFORM, 0, np.zeros(0)
+    elif np.ndim(start) == 0:
+        start_mode, start_state, start_cdf = kernel.START_FIXED, int(start), np.zeros(0)
+    else:
+        # as numpy.random.Generator.choice(S, p=start) builds its table
+        start_cdf = np.asarray(start, dtype=np.float64).cumsum()
+        start_cdf /= start_cdf[-1]
+        start_mode, start_state = kernel.START_DISTRIBUTION, 0
+    schedule = setup.epsilon if callable(setup.epsilon) else None
+    alpha_table = np.zeros(0)
+    eps_table = np.zeros(0)
+    episodes = setup.episodes
+    Q = np.ascontiguousarray(setup.Q0, dtype=np.float64)
+    capacity = 4096 if record else 0
+    states = np.zeros(capacity, dtype=np.int64)
+    actions = np.zeros(capacity, dtype=np.int64)
+    changes = np.zeros((capacity, 3), dtype=np.int64)
+    history = np.zeros((episodes if record else 0, S, A))
+    steps = np.zeros(episodes, dtype=np.int64)
+    returns = np.zeros(episodes)
+    truncated = np.zeros(episodes, dtype=bool)
+    istate = np.zeros(8, dtype=np.int64)
+    fstate = np.zeros(2)
+    pending = np.zeros(4)
+    fixed = (
+        np.ascontiguousarray(mdp.R, dtype=np.float64),
+        *_sampler_arrays(mdp),
+        np.zeros(0) if setup.extra is None else np.asarray(setup.extra, dtype=np.float64),
+        setup.terminal,
+        start_mode,
+        start_state,
+        start_cdf,
+        float(setup.gamma),
+        int(setup.limit),
+        bool(setup.unlimited),
+        -1.0 if setup.constant_step is None else float(setup.constant_step),
+    )
+    visits = np.zeros((S, A), dtype=np.int64)
+    decisions = np.zeros(S, dtype=np.int64)
+    greedy_actions = np.array([_first_maximum(row) for row in Q], dtype=np.int64)
+    while True:
+        code = kernel.tabular_episodes(
+            rng,
+            method == "q",
+            Q,
+            visits,
+            decisions,
+            greedy_actions,
+            *fixed,
+            alpha_table,
+            -1.0 if schedule is not None else float(setup.epsilon),
+            eps_table,
+            steps,
+            returns,
+            truncated,
+            record,
+            states,
+            actions,
+            history,
+            changes,
+            istate,
+            fstate,
+            pending,
+        )
+        if code == kernel.DONE:
+            break
+        needed = int(istate[kernel.NEEDED])
+        if code == kernel.NEED_ALPHA:
+            alpha_table = _extended(alpha_table, setup.step_size, needed)
+        elif code == kernel.NEED_EPSILON:
+            eps_table = _extended(eps_table, schedule, needed, check=_exploration)
+        else:
+            capacity *= 2
+            states = np.resize(states, capacity)
+            actions = np.resize(actions, capacity)
+            changes = np.resize(changes, (capacity, 3))
+    recorded, n_changes, done = (int(istate[i]) for i in (kernel.RECORDED, kernel.CHANGES, 0))
+    return _trace(
+        Q,
+        steps,
+        returns,
+        truncated,
+        setup.unlimited,
+        record,
+        states[:recorded],
+        actions[:recorded],
+        history[:done],
+        changes[:n_changes],
+    )
+
+
+def _first_maximum(row):
+    """The first maximum of ``row`` as the learners break ties (Python's ``max`` with a key)."""
+    return max(range(len(row)), key=row.__getitem__)
+
+
+def _run_in_python(mdp, method, setup, rng, record):
+    """The episode loop in Python: for a callable ``policy``, and the reference the compiled
+    loop is tested against."""
     sampler = _TransitionSampler(mdp)
     S, A = mdp.n_states, mdp.n_actions
     g, epsilon, limit, start = setup.gamma, setup.epsilon, setup.limit, setup.start
@@ -410,19 +562,9 @@ def _run(mdp, method, *, throw, **options):
         if setup.unlimited and truncated[ep]:
             break
     Q = np.array(Qs, dtype=np.float64).reshape(S, A)
-    trace = LearningTrace(
-        Q=Q,
-        steps=steps,
-        returns=returns,
-        actions=np.array(actions, dtype=np.int64) if record else None,
-        states=np.array(states, dtype=np.int64) if record else None,
-        Q_history=np.array(history) if record else None,
-        truncated=truncated,
-        greedy_changes=np.array(changes, dtype=np.int64).reshape(-1, 3) if record else None,
-        status=_status(Q, truncated, setup.unlimited),
-        seconds=time.perf_counter() - began,
+    return _trace(
+        Q, steps, returns, truncated, setup.unlimited, record, states, actions, history, changes
     )
-    return finish(trace, throw, "q_learning" if q_learning else "sarsa")
 
 
 def _status(Q, truncated, unlimited):

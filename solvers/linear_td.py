@@ -36,7 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from solvers.learning import _TransitionSampler
+from solvers import _td_kernel
+from solvers.learning import _sampler_arrays
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
@@ -138,31 +139,26 @@ def sample_transitions(mdp, policy, n, rng, *, start=None):
     n = integer(n, "n")
     rng = check_rng(rng)
     S, A = mdp.n_states, mdp.n_actions
-    if pi.ndim == 1:
-        actions_of = None
-    else:
-        actions_of = np.cumsum(pi, axis=1)
     if start is None:
         s = int(rng.choice(S, p=mdp.initial)) if mdp.initial is not None else int(rng.integers(S))
     else:
         s = integer(start, "start", minimum=0)
         if s >= S:
             raise InvalidArgumentError(f"start must be a state in [0, {S}), got {start!r}")
-    sampler = _TransitionSampler(mdp)
     u_action, u_next = rng.random(n), rng.random(n)
-    states = np.empty(n, dtype=np.int64)
-    actions = np.empty(n, dtype=np.int64)
-    nexts = np.empty(n, dtype=np.int64)
-    for t in range(n):
-        if actions_of is None:
-            a = int(pi[s])
-        else:
-            a = min(int(np.searchsorted(actions_of[s], u_action[t], side="right")), A - 1)
-        _, nxt = sampler.draw(s * A + a, u_next[t])
-        states[t], actions[t], nexts[t] = s, a, nxt
-        s = nxt
+    states, actions, nexts = _td_kernel.trajectory(
+        A, *_policy_arrays(pi), *_sampler_arrays(mdp), s, u_action, u_next
+    )
     rewards = mdp.R[states, actions]
     return Transitions(states, actions, rewards, nexts, contiguous=True)
+
+
+def _policy_arrays(pi):
+    """A policy as the compiled sampler takes it: ``(actions, cumulative probabilities)``, the
+    one not in use empty."""
+    if pi.ndim == 1:
+        return np.asarray(pi, dtype=np.int64), np.zeros((0, 0))
+    return np.zeros(0, dtype=np.int64), np.cumsum(pi, axis=1)
 
 
 def sample_trajectories(mdp, policy, n, rng, *, runs, start=None):
@@ -186,19 +182,9 @@ def sample_trajectories(mdp, policy, n, rng, *, runs, start=None):
         if first >= S:
             raise InvalidArgumentError(f"start must be a state in [0, {S}), got {start!r}")
         s = np.full(runs, first, dtype=np.int64)
-    sampler = _TransitionSampler(mdp)
-    actions_of = None if pi.ndim == 1 else np.cumsum(pi, axis=1)
-    states = np.empty((runs, n), dtype=np.int64)
-    actions = np.empty((runs, n), dtype=np.int64)
-    nexts = np.empty((runs, n), dtype=np.int64)
-    for t in range(n):
-        u_action, u_next = rng.random(runs), rng.random(runs)
-        if actions_of is None:
-            a = pi[s]
-        else:
-            a = np.minimum((actions_of[s] <= u_action[:, None]).sum(axis=1), A - 1)
-        states[:, t], actions[:, t] = s, a
-        s = nexts[:, t] = sampler.successors(s * A + a, u_next)
+    states, actions, nexts = _td_kernel.trajectories(
+        rng, A, *_policy_arrays(pi), *_sampler_arrays(mdp), np.asarray(s, dtype=np.int64), n
+    )
     rewards = mdp.R[states, actions]
     return [
         Transitions(states[i], actions[i], rewards[i], nexts[i], contiguous=True)
@@ -585,11 +571,6 @@ class TDResult(ResultCore):
     detail: str = ""
 
 
-def _td_errors(rewards, gamma, phi, nxt, theta):
-    """The TD errors ``r + gamma phi(s')'theta - phi(s)'theta`` of one step of every run."""
-    return rewards + gamma * np.einsum("rk,rk->r", nxt, theta) - np.einsum("rk,rk->r", phi, theta)
-
-
 def td_lambda(
     transitions,
     Phi,
@@ -642,24 +623,26 @@ def td_lambda(
     states = np.stack([d.states for d in runs], axis=1)  # (n, R)
     nexts = np.stack([d.next_states for d in runs], axis=1)
     rewards = np.stack([d.rewards for d in runs], axis=1)
-    z = np.zeros((R, K))
-    history = []
-    for t in range(n):
-        phi, nxt = Phi[states[t]], Phi[nexts[t]]
-        delta = _td_errors(rewards[t], gamma, phi, nxt, theta)
-        if traces == "accumulating":
-            z = gamma * lam * z + phi
-        else:
-            z = gamma * lam * z
-            active = phi != 0
-            z[active] = phi[active]
-        theta += step(t + 1) * delta[:, None] * z
-        if record_every and (t + 1) % record_every == 0:
-            history.append(theta[0].copy() if single else theta.copy())
+    steps = np.array([step(t) for t in range(1, n + 1)], dtype=np.float64)
+    every = int(record_every) if record_every else 0
+    history = _td_kernel.td_lambda_runs(
+        Phi,
+        np.ascontiguousarray(states, dtype=np.int64),
+        np.ascontiguousarray(nexts, dtype=np.int64),
+        np.ascontiguousarray(rewards, dtype=np.float64),
+        float(gamma),
+        float(lam),
+        traces == "replacing",
+        steps,
+        theta,
+        every,
+    )
+    if single:
+        history = history[:, 0]
     status = LinearTDStatus.SOLVED if np.isfinite(theta).all() else LinearTDStatus.DIVERGED
     result = TDResult(
         theta[0] if single else theta,
-        np.array(history) if record_every else None,
+        history if record_every else None,
         status,
         time.perf_counter() - start,
     )

@@ -22,11 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from solvers import _option_kernel
 from solvers.learning import (
     LearningStatus,
     _alpha_schedule,
     _check_episodes_end,
     _episode_settings,
+    _extended,
+    _sampler_arrays,
     _start,
     _states,
     _status,
@@ -349,7 +352,7 @@ class _OptionWorld:
         if not options:
             raise InvalidArgumentError("options must hold at least one Option")
         S, A = mdp.n_states, mdp.n_actions
-        self.S, self.A, self.n = S, A, len(options)
+        self.mdp, self.S, self.A, self.n = mdp, S, A, len(options)
         checked = [check_option(mdp, o) for o in options]
         self.terminal = np.zeros(S, dtype=bool)
         if terminal is not None:
@@ -435,6 +438,7 @@ def _learner_setup(
         "start": start,
         "Q": Q,
         "step_size": step_size,
+        "constant_step": None if callable(alpha) else float(alpha),
         "limit": limit,
         "unlimited": max_steps is None,
         "keep": keep,
@@ -463,22 +467,140 @@ def _choose(Qs, s, startable, epsilon, uniforms):
     return candidates[min(int(u_pick * len(candidates)), len(candidates) - 1)]
 
 
-def _smdp_target(reward, discount, best_next):
-    """SMDP Q-learning's target: the option's discounted reward plus γ^k times the best value
-    where it stopped."""
-    return reward + discount * best_next
-
-
-def _intra_target(reward, gamma, beta_next, same_next, best_next):
-    """Intra-option Q-learning's target: continue the option with probability 1 - β(s'),
-    else switch to the best option."""
-    return reward + gamma * ((1 - beta_next) * same_next + beta_next * best_next)
-
-
 def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
+    """Validate, then learn by the compiled loop (:mod:`solvers._option_kernel`)."""
     began = time.perf_counter()
     world, cfg = _learner_setup(mdp, options, deterministic=method == "intra", **settings)
-    uniforms = _Uniforms(settings["rng"])
+    Q, steps, decisions, returns, truncated, snapshots = _learn_compiled(
+        world, cfg, method, behaviour, settings["rng"]
+    )
+    trace = OptionLearningTrace(
+        Q=Q,
+        steps=steps,
+        decisions=decisions,
+        returns=returns,
+        truncated=truncated,
+        snapshot_episodes=cfg["keep"].astype(np.int64),
+        snapshots=np.asarray(snapshots).reshape(-1, world.S, world.n),
+        status=_status(Q, truncated, cfg["unlimited"]),
+        seconds=time.perf_counter() - began,
+    )
+    return finish(
+        trace, throw, "smdp_q_learning" if method == "smdp" else "intra_option_q_learning"
+    )
+
+
+def _ragged(lists):
+    """A list of lists of integers as ``(pointers, entries)`` (compressed rows)."""
+    sizes = [len(x) for x in lists]
+    pointers = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    entries = np.array([v for x in lists for v in x], dtype=np.int64)
+    return pointers, entries
+
+
+def _consistent(world):
+    """Per state-action row ``s * A + a``: the options whose deterministic policy takes ``a``
+    in ``s`` while running there (the options an intra-option update reaches)."""
+    lists = [[] for _ in range(world.S * world.A)]
+    for o in range(world.n):
+        for s in np.flatnonzero(world.running[:, o]).tolist():
+            lists[s * world.A + world.action[o][s]].append(o)
+    return lists
+
+
+def _learn_compiled(world, cfg, method, behaviour, rng):
+    kernel = _option_kernel
+    S, A, n = world.S, world.A, world.n
+    start = cfg["start"]
+    if start is None:
+        start_mode, start_state, start_cum, start_total = kernel.START_UNIFORM, 0, np.zeros(0), 0.0
+    elif np.ndim(start) == 0:
+        start_mode, start_state = kernel.START_FIXED, int(start)
+        start_cum, start_total = np.zeros(0), 0.0
+    else:
+        start_mode, start_state = kernel.START_DISTRIBUTION, 0
+        start_cum, start_total = np.cumsum(start), float(start.sum())
+    action_det = np.full((n, S), -1, dtype=np.int64)
+    cumulative = np.zeros((n, S, A))
+    for o in range(n):
+        if world.action[o] is not None:
+            action_det[o] = world.action[o]
+        else:
+            cumulative[o] = world.cumulative[o]
+    intra = method == "intra"
+    consistent_ptr, consistent_idx = _ragged(_consistent(world) if intra else [])
+    if not intra:
+        consistent_ptr = np.zeros(S * A + 1, dtype=np.int64)
+    keep = cfg["keep"].astype(np.int64)
+    Q = np.ascontiguousarray(cfg["Q"], dtype=np.float64)
+    snapshots = np.zeros((keep.size, S, n))
+    istate = np.zeros(10, dtype=np.int64)
+    if keep.size and keep[0] == 0:
+        snapshots[0] = Q
+        istate[kernel.SNAPSHOTS] = 1
+    istate[kernel.DRAWN] = kernel.BLOCK
+    episodes = cfg["episodes"]
+    steps = np.zeros(episodes, dtype=np.int64)
+    decisions = np.zeros(episodes, dtype=np.int64)
+    returns = np.zeros(episodes)
+    truncated = np.zeros(episodes, dtype=bool)
+    step_size = cfg["step_size"]
+    constant = cfg["constant_step"]
+    alpha_table = np.zeros(0)
+    fixed = (
+        np.ascontiguousarray(np.array(world.beta, dtype=np.float64).reshape(n, S)),
+        action_det,
+        cumulative,
+        consistent_ptr,
+        consistent_idx,
+        *_sampler_arrays(world.mdp),
+        np.ascontiguousarray(world.mdp.R, dtype=np.float64),
+        world.terminal,
+        start_mode,
+        start_state,
+        np.asarray(start_cum, dtype=np.float64),
+        start_total,
+        float(cfg["gamma"]),
+        float(cfg["epsilon"]),
+        int(cfg["limit"]),
+        bool(cfg["unlimited"]),
+        -1.0 if constant is None else float(constant),
+    )
+    visits = np.zeros((S, n), dtype=np.int64)
+    start_ptr, start_idx = _ragged(world.startable)
+    buffer = np.zeros(kernel.BLOCK)
+    fstate = np.zeros(4)
+    while True:
+        code = kernel.option_episodes(
+            rng,
+            intra,
+            behaviour == "random-actions",
+            Q,
+            visits,
+            start_ptr,
+            start_idx,
+            *fixed,
+            alpha_table,
+            steps,
+            decisions,
+            returns,
+            truncated,
+            keep,
+            snapshots,
+            buffer,
+            istate,
+            fstate,
+        )
+        if code == kernel.DONE:
+            break
+        alpha_table = _extended(alpha_table, step_size, int(istate[kernel.NEEDED]))
+    return Q, steps, decisions, returns, truncated, snapshots[: istate[kernel.SNAPSHOTS]]
+
+
+def _learn_in_python(world, cfg, method, behaviour, rng):
+    """The episode loop in Python: the reference the compiled loop is tested against."""
+    intra_target, smdp_target = _option_kernel.intra_target, _option_kernel.smdp_target
+    uniforms = _Uniforms(rng)
     S, A, n = world.S, world.A, world.n
     g, epsilon, limit, step_size = cfg["gamma"], cfg["epsilon"], cfg["limit"], cfg["step_size"]
     Qs = cfg["Q"].tolist()
@@ -527,7 +649,7 @@ def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
                     end = terminal[s2]
                     top = 0.0 if end else best(s2)
                     for c in consistent[s][a]:
-                        target = r if end else _intra_target(r, g, beta[c][s2], Qs[s2][c], top)
+                        target = r if end else intra_target(r, g, beta[c][s2], Qs[s2][c], top)
                         visits[s][c] += 1
                         Qs[s][c] += step_size(visits[s][c]) * (target - Qs[s][c])
                 s = s2
@@ -538,7 +660,7 @@ def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
                     break
             if method == "smdp" and stopped:
                 # an option cut by the time limit did not finish: no SMDP sample
-                target = cumulative if terminal[s] else _smdp_target(cumulative, power, best(s))
+                target = cumulative if terminal[s] else smdp_target(cumulative, power, best(s))
                 visits[s0][o] += 1
                 Qs[s0][o] += step_size(visits[s0][o]) * (target - Qs[s0][o])
         steps[ep], decisions[ep], returns[ep] = t, made, ret
@@ -547,20 +669,7 @@ def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
         if cfg["unlimited"] and truncated[ep]:
             break
     Q = np.array(Qs, dtype=np.float64).reshape(S, n)
-    trace = OptionLearningTrace(
-        Q=Q,
-        steps=steps,
-        decisions=decisions,
-        returns=returns,
-        truncated=truncated,
-        snapshot_episodes=np.asarray(keep, dtype=np.int64),
-        snapshots=np.array(snapshots).reshape(-1, S, n),
-        status=_status(Q, truncated, cfg["unlimited"]),
-        seconds=time.perf_counter() - began,
-    )
-    return finish(
-        trace, throw, "smdp_q_learning" if method == "smdp" else "intra_option_q_learning"
-    )
+    return Q, steps, decisions, returns, truncated, np.array(snapshots).reshape(-1, S, n)
 
 
 def smdp_q_learning(

@@ -557,7 +557,7 @@ def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
 
 def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=2000):
     r"""The fixed point of intra-option Q-learning's *expected* update under random actions,
-    built from the learner's own target (``solvers.options._intra_target``, the formula under
+    built from the learner's own target (``solvers._option_kernel.intra_target``, the formula under
     test): a deterministic option :math:`o` is updated at :math:`s` when the action drawn is
     :math:`\pi_o(s)`, toward :math:`E_{s'}[\text{target}(R(s, \pi_o(s)), \gamma,
     \beta_o(s'), Q(s', o), \max_{o' \ni s'}Q(s', o'))]` (the reward alone at a terminal
@@ -567,8 +567,9 @@ def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=2000
     300; a target that does not contract stops there, and the caller's tolerance, which adds
     :math:`\gamma\,\text{change}/(1-\gamma)`, stays honest). Returns ``(Q, change)``, the
     last sweep's change."""
-    from solvers.options import _intra_target
+    from solvers import options as option_learners
 
+    _intra_target = option_learners._option_kernel.intra_target
     S, A = mdp.n_states, mdp.n_actions
     P = mdp.P.toarray().reshape(S, A, S)
     policies = np.column_stack([np.asarray(o.policy, dtype=np.int64) for o in options])

@@ -86,3 +86,26 @@ def rewritten():
         return namespace[name.split(".")[-1]]
 
     return build
+
+
+@pytest.fixture
+def rewritten_module():
+    """``rewritten_module(module, old, new)``: a fresh copy of ``module`` executed from its
+    source with ``old`` (which must occur in it) replaced by ``new``: a bug planted in a module
+    of numba kernels, where a kernel compiles the helpers it calls into itself, so that a
+    rewritten helper takes effect only in kernels compiled again with it. Caching is turned off
+    in the copy (its code is not the file's). The caller monkeypatches the copy where the
+    solver looks the module up."""
+    import types
+
+    def build(module, old, new):
+        with open(module.__file__) as file:
+            source = file.read()
+        assert old in source, f"{old!r} is not in {module.__name__}"
+        source = source.replace(old, new).replace("cache=True", "cache=False")
+        copy = types.ModuleType(module.__name__)
+        copy.__file__ = module.__file__
+        exec(compile(source, module.__file__, "exec"), vars(copy))
+        return copy
+
+    return build

@@ -5,6 +5,7 @@ and a GLIE schedule whose decision count never advances."""
 import dataclasses
 
 import checks.claims.learning as learning_claims
+import solvers._tabular_kernel
 import solvers.learning
 
 
@@ -32,15 +33,21 @@ def test_sarsa_without_the_discount(monkeypatch, caught):
     caught("sarsa-converges-under-glie")
 
 
-def test_glie_schedule_whose_count_never_advances(monkeypatch, caught):
+def test_glie_schedule_whose_count_never_advances(monkeypatch, caught, rewritten_module):
     """The schedule always sees its first decision: epsilon stays at 1, so Sarsa evaluates the
     uniformly random policy instead of improving it."""
-    original = solvers.learning._exploration
+    kernel = rewritten_module(solvers._tabular_kernel, "decisions[s] = n", "decisions[s] = 0")
+    monkeypatch.setattr(solvers.learning, "_tabular_kernel", kernel)
+    caught("sarsa-converges-under-glie")
 
-    def exploration(schedule, n):
-        return original(schedule, 1)
 
-    monkeypatch.setattr(solvers.learning, "_exploration", exploration)
+def test_glie_schedule_tabulated_at_its_first_count(monkeypatch, caught, rewritten):
+    """The same bug where the compiled loop's schedule is tabulated: every entry
+    ``schedule(1)``."""
+    extended = rewritten(
+        solvers.learning, "_extended", "value = schedule(n)", "value = schedule(1)"
+    )
+    monkeypatch.setattr(solvers.learning, "_extended", extended)
     caught("sarsa-converges-under-glie")
 
 
@@ -51,18 +58,18 @@ def test_sarsa_bootstrapping_from_the_max(monkeypatch, caught):
     caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
 
 
-def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught, rewritten):
+def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught, rewritten_module):
     """Q(s', a) for Q(s', a'): the bootstrap reads the action of the current step."""
-    current = rewritten(solvers.learning, "_run", "bootstrap = Qs[s2][a2]", "bootstrap = Qs[s2][a]")
-    monkeypatch.setattr(solvers.learning, "_run", current)
+    kernel = rewritten_module(
+        solvers._tabular_kernel, "bootstrap = Q[s2, a2]", "bootstrap = Q[s2, a]"
+    )
+    monkeypatch.setattr(solvers.learning, "_tabular_kernel", kernel)
     caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
 
 
-def test_episode_time_limit_off_by_one(monkeypatch, caught, rewritten):
+def test_episode_time_limit_off_by_one(monkeypatch, caught, rewritten_module):
     """The episode loop run while ``t <= limit``: every time-limited episode one step too
     long. No error a statistical decision sees moves; the learners' step counts do."""
-    import solvers.learning
-
-    longer = rewritten(solvers.learning, "_run", "and t < limit:", "and t <= limit:")
-    monkeypatch.setattr(solvers.learning, "_run", longer)
+    kernel = rewritten_module(solvers._tabular_kernel, "and t < limit:", "and t <= limit:")
+    monkeypatch.setattr(solvers.learning, "_tabular_kernel", kernel)
     caught("q-learning-converges")

@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 
 import checks.claims.options as options_claims
+import solvers._option_kernel
 import solvers.options
 
 
@@ -63,22 +64,30 @@ def test_smdp_learner_whose_options_stop_after_every_step(monkeypatch, caught):
     caught("smdp-q-learning-faster-with-options")
 
 
-def test_intra_option_target_that_never_continues_the_option(monkeypatch, caught):
+def _intra_target_rewritten(monkeypatch, rewritten_module, new):
+    """The learner's target replaced (in the compiled loop and in the expected update the
+    claim builds from it)."""
+    kernel = rewritten_module(
+        solvers._option_kernel,
+        "return reward + gamma * ((1 - beta_next) * same_next + beta_next * best_next)",
+        new,
+    )
+    monkeypatch.setattr(solvers.options, "_option_kernel", kernel)
+
+
+def test_intra_option_target_that_never_continues_the_option(monkeypatch, caught, rewritten_module):
     """The target bootstraps from the best option even where the option goes on (U ignores
     beta): the learner converges to another fixed point and its error stalls."""
-
-    def target(reward, gamma, beta_next, same_next, best_next):
-        return reward + gamma * best_next
-
-    monkeypatch.setattr(solvers.options, "_intra_target", target)
+    _intra_target_rewritten(monkeypatch, rewritten_module, "return reward + gamma * best_next")
     caught("intra-option-learning-converges")
 
 
-def test_intra_option_target_without_the_discount(monkeypatch, caught):
-    def target(reward, gamma, beta_next, same_next, best_next):
-        return reward + (1 - beta_next) * same_next + beta_next * best_next
-
-    monkeypatch.setattr(solvers.options, "_intra_target", target)
+def test_intra_option_target_without_the_discount(monkeypatch, caught, rewritten_module):
+    _intra_target_rewritten(
+        monkeypatch,
+        rewritten_module,
+        "return reward + (1 - beta_next) * same_next + beta_next * best_next",
+    )
     caught("intra-option-learning-converges")
 
 

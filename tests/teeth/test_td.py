@@ -14,6 +14,7 @@ import pytest
 import scipy.sparse as sp
 
 import checks.claims.td as td_claims
+import solvers._td_kernel
 import solvers.linear_td
 from theory.mdp import FiniteMDP
 from theory.td import StationaryDistribution
@@ -145,23 +146,24 @@ def test_sherman_morrison_for_a_symmetric_update(monkeypatch, caught):
     caught("rlstd-equals-lstd")
 
 
-def test_td_errors_without_the_discount(monkeypatch, caught):
+def test_td_errors_without_the_discount(monkeypatch, caught, rewritten_module):
     """TD(lambda) bootstrapping with gamma = 1: it heads for another fixed point (or none)."""
-
-    def td_errors(rewards, gamma, phi, nxt, theta):
-        return rewards + np.einsum("rk,rk->r", nxt - phi, theta)
-
-    monkeypatch.setattr(solvers.linear_td, "_td_errors", td_errors)
+    kernel = rewritten_module(
+        solvers._td_kernel,
+        "delta = rewards[t, r] + gamma * next_value - value",
+        "delta = rewards[t, r] + next_value - value",
+    )
+    monkeypatch.setattr(solvers.linear_td, "_td_kernel", kernel)
     caught("td-lambda-converges")
 
 
-def test_td_errors_with_the_sign_flipped(monkeypatch, caught):
-    original = solvers.linear_td._td_errors
-
-    def td_errors(rewards, gamma, phi, nxt, theta):
-        return -original(rewards, gamma, phi, nxt, theta)
-
-    monkeypatch.setattr(solvers.linear_td, "_td_errors", td_errors)
+def test_td_errors_with_the_sign_flipped(monkeypatch, caught, rewritten_module):
+    kernel = rewritten_module(
+        solvers._td_kernel,
+        "delta = rewards[t, r] + gamma * next_value - value",
+        "delta = value - rewards[t, r] - gamma * next_value",
+    )
+    monkeypatch.setattr(solvers.linear_td, "_td_kernel", kernel)
     caught("td-lambda-converges")
 
 
