@@ -74,7 +74,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.learning import _TransitionSampler
+from solvers import _exploration_kernel
+from solvers.learning import _sampler_arrays
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import FiniteMDP, check_mdp
@@ -98,6 +99,11 @@ MODES = ("exploit", "explore", "wander")
 # a chain with gamma = 0.99: 15 ms per GMRES evaluation against well under 1 ms for sparse LU).
 _DIRECT_PLANNING_STATES = 2000
 _EXPLOIT, _EXPLORE, _WANDER = range(len(MODES))
+assert (_EXPLOIT, _EXPLORE, _WANDER) == (
+    _exploration_kernel.EXPLOIT,
+    _exploration_kernel.EXPLORE,
+    _exploration_kernel.WANDER,
+)
 
 
 def _evaluation(n_states):
@@ -355,15 +361,14 @@ def r_max(mdp, *, steps, rng, m, r_max=None, start=None, epsilon=0.1, audit=True
     S, A, gamma = mdp.n_states, mdp.n_actions, mdp.gamma
     optimal_values = policy_iteration(mdp, evaluation=_evaluation(S)).V_policy
     true_P = mdp.P.toarray()
-    sampler = _TransitionSampler(mdp)
     counts = np.zeros((S * A, S))
     rewards = mdp.R.ravel()  # a pair's observed reward is its reward: the simulator pays R
     known = np.zeros(S * A, dtype=bool)
-    plans, policy, policy_list, values_list = [], None, None, None
+    plans, policy, policy_array, values_array = [], None, None, None
     planning = 0.0
 
     def plan(step):
-        nonlocal policy, policy_list, values_list, planning
+        nonlocal policy, policy_array, values_array, planning
         began_plan = time.perf_counter()
         warm = None if policy is None else np.append(policy, 0)
         how = _evaluation(S + 1)
@@ -380,7 +385,7 @@ def r_max(mdp, *, steps, rng, m, r_max=None, start=None, epsilon=0.1, audit=True
             ideal_values, span = ideal.V_policy[:S], float(np.ptp(ideal.V_policy))
         policy = model.policy[:S]
         values = mdp.evaluate(policy, method=_evaluation(S))
-        policy_list, values_list = policy.tolist(), values.tolist()
+        policy_array, values_array = policy.astype(np.int64), values
         plans.append(
             RMaxPlan(
                 step=step,
@@ -398,34 +403,33 @@ def r_max(mdp, *, steps, rng, m, r_max=None, start=None, epsilon=0.1, audit=True
         planning += time.perf_counter() - began_plan
 
     plan(0)
-    # the loop runs on Python lists: numpy's per-element overhead dominated it
-    states, actions, modes, known_count, optimal = [], [], [], [], []
-    targets = (optimal_values - epsilon).tolist()
-    known_list, seen_list = [False] * (S * A), [0] * (S * A)
-    draw, n_known = sampler.draw, 0
-    for u in rng.random(steps).tolist():
-        a = policy_list[s]
-        row = s * A + a
-        _, nxt = draw(row, u)
-        states.append(s)
-        actions.append(a)
-        optimal.append(values_list[s] >= targets[s])
-        if known_list[row]:
-            modes.append(_EXPLOIT)
-        else:
-            modes.append(_EXPLORE)
-            counts[row, nxt] += 1
-            seen_list[row] += 1
-            if seen_list[row] == m:
-                known_list[row] = known[row] = True
-                n_known += 1
-                plan(len(states))
-        known_count.append(n_known)
-        s = nxt
+    records = _records(steps)
+    uniforms, sampler_arrays = rng.random(steps), _sampler_arrays(mdp)
+    seen = np.zeros(S * A, dtype=np.int64)
+    step, n_known = 0, 0
+    while step < steps:
+        step, s, now_known = _exploration_kernel.r_max_steps(
+            uniforms,
+            step,
+            s,
+            n_known,
+            A,
+            m,
+            policy_array,
+            values_array >= optimal_values - epsilon,
+            known,
+            seen,
+            counts,
+            *sampler_arrays,
+            *records,
+        )
+        if now_known > n_known:  # the step before `step` made a pair known
+            n_known = now_known
+            plan(step)
     trace = _trace(
         "r_max",
         mdp,
-        (states, actions, modes, known_count, optimal),
+        records,
         plans,
         settings=dict(m=m, r_max=r_max, epsilon=epsilon, horizon=None, escape_threshold=None),
         planning=planning,
@@ -488,23 +492,31 @@ def _escape(inside, leaving, horizon):
     return np.minimum(q, 1.0), policies
 
 
-def _least_tried(tries):
-    """Balanced wandering: the action tried least often (the first such)."""
-    return tries.index(min(tries))
-
-
 def _lookups(plan, S, escape_threshold):
-    """A plan's decisions as lists indexed by state (unknown states hold placeholders): whether
-    to explore, the exploitation action and its true value, and the exploration actions by
-    steps to go."""
-    explores, actions, values = [False] * S, [0] * S, [-math.inf] * S
+    """A plan's decisions as arrays indexed by state (unknown states hold placeholders):
+    whether to explore, the exploitation action and its true value, and the exploration
+    actions by steps to go ``(horizon, S)``."""
+    explores = np.zeros(S, dtype=bool)
+    actions = np.zeros(S, dtype=np.int64)
+    values = np.full(S, -np.inf)
     by_state = np.zeros((plan.explore_policy.shape[0], S), dtype=np.int64)
     by_state[:, plan.states] = plan.explore_policy
-    for k, state in enumerate(plan.states.tolist()):
-        explores[state] = bool(plan.escape[k] >= escape_threshold)
-        actions[state] = int(plan.policy[k])
-        values[state] = float(plan.V_policy_true[k])
-    return explores, actions, values, by_state.tolist()
+    explores[plan.states] = plan.escape >= escape_threshold
+    actions[plan.states] = plan.policy
+    values[plan.states] = plan.V_policy_true
+    return explores, actions, values, by_state
+
+
+def _records(steps):
+    """The per-step records of a run, filled by the compiled loop: states, actions, modes,
+    known count and whether the step's policy was ε-optimal there."""
+    return (
+        np.zeros(steps, dtype=np.int64),
+        np.zeros(steps, dtype=np.int64),
+        np.zeros(steps, dtype=np.int8),
+        np.zeros(steps, dtype=np.int64),
+        np.zeros(steps, dtype=bool),
+    )
 
 
 def e3(
@@ -577,12 +589,10 @@ def e3(
         )
     optimal_values = policy_iteration(mdp, evaluation=_evaluation(S)).V_policy
     true_P = mdp.P.toarray()
-    sampler = _TransitionSampler(mdp)
     counts = np.zeros((S * A, S))
     position = np.full(S, -1, dtype=np.int64)
     plans = []
     current = None
-    explores = exploit_actions = exploit_values = explore_actions = None
     planning = 0.0
 
     def plan(step):
@@ -630,45 +640,44 @@ def e3(
         plans.append(current)
         planning += time.perf_counter() - began_plan
 
-    # the loop runs on Python lists indexed by state: numpy's per-element overhead dominated it
-    states, actions, modes, known_count, optimal = [], [], [], [], []
-    known_list, seen_list = [False] * S, [[0] * A for _ in range(S)]
-    targets = (optimal_values - epsilon).tolist()
-    draw, to_go, n_known = sampler.draw, 0, 0
-    for u in rng.random(steps).tolist():
-        if not known_list[s]:
-            mode, a, to_go = _WANDER, _least_tried(seen_list[s]), 0
-        elif to_go > 0 or explores[s]:
-            if to_go == 0:
-                to_go = horizon
-            mode, a = _EXPLORE, explore_actions[to_go - 1][s]
-            to_go -= 1
-        else:
-            mode, a = _EXPLOIT, exploit_actions[s]
-        row = s * A + a
-        _, nxt = draw(row, u)
-        states.append(s)
-        actions.append(a)
-        modes.append(mode)
-        optimal.append(mode == _EXPLOIT and exploit_values[s] >= targets[s])
-        if mode == _WANDER:
-            counts[row, nxt] += 1
-            seen_list[s][a] += 1
-            if min(seen_list[s]) == m:
-                known_list[s] = True
-                position[s] = 0
-                position[position >= 0] = np.arange(n_known + 1)
-                n_known += 1
-                plan(len(states))
-                explores, exploit_actions, exploit_values, explore_actions = _lookups(
-                    current, S, escape_threshold
-                )
-        known_count.append(n_known)
-        s = nxt
+    records = _records(steps)
+    uniforms, sampler_arrays = rng.random(steps), _sampler_arrays(mdp)
+    known, seen = np.zeros(S, dtype=bool), np.zeros((S, A), dtype=np.int64)
+    # no state is known before the first plan, so E3 only wanders and these are never read
+    lookups = (
+        np.zeros(S, dtype=bool),
+        np.zeros(S, dtype=np.int64),
+        np.full(S, -np.inf),
+        np.zeros((1, S), dtype=np.int64),
+    )
+    targets = optimal_values - epsilon
+    step, to_go, n_known = 0, 0, 0
+    while step < steps:
+        step, s, to_go, n_known, became_known = _exploration_kernel.e3_steps(
+            uniforms,
+            step,
+            s,
+            to_go,
+            n_known,
+            horizon,
+            m,
+            *lookups,
+            targets,
+            known,
+            seen,
+            counts,
+            *sampler_arrays,
+            *records,
+        )
+        if became_known >= 0:
+            position[became_known] = 0
+            position[position >= 0] = np.arange(n_known)
+            plan(step)
+            lookups = _lookups(current, S, escape_threshold)
     trace = _trace(
         "e3",
         mdp,
-        (states, actions, modes, known_count, optimal),
+        records,
         plans,
         settings=dict(
             m=m, r_max=r_max, epsilon=epsilon, horizon=horizon, escape_threshold=escape_threshold

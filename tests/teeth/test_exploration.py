@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import checks.claims.exploration as exploration_claims
+import solvers._exploration_kernel
 import solvers.exploration
 import theory.exploration
 from theory.policy_system import solve_policy_system
@@ -120,17 +121,20 @@ def test_e3_with_the_escape_test_reversed(monkeypatch, caught):
     def lookups(plan, S, escape_threshold):
         explores, actions, values, explore_actions = original(plan, S, escape_threshold)
         known = set(plan.states.tolist())
-        flipped = [(not e) if s in known else e for s, e in enumerate(explores)]
+        flipped = np.array([(not e) if s in known else e for s, e in enumerate(explores)])
         return flipped, actions, values, explore_actions
 
     monkeypatch.setattr(solvers.exploration, "_lookups", lookups)
     caught("e3-explores-then-exploits")
 
 
-def test_e3_wandering_with_the_most_tried_action(monkeypatch, caught):
+def test_e3_wandering_with_the_most_tried_action(monkeypatch, caught, rewritten_module):
     """max for min: wandering repeats the action tried most, the others are never tried, the
     state never becomes known, and wandering does not stop."""
-    monkeypatch.setattr(solvers.exploration, "_least_tried", lambda tries: tries.index(max(tries)))
+    kernel = rewritten_module(
+        solvers._exploration_kernel, "if tries[j] < tries[best]:", "if tries[j] > tries[best]:"
+    )
+    monkeypatch.setattr(solvers.exploration, "_exploration_kernel", kernel)
     caught("e3-explores-then-exploits")
 
 

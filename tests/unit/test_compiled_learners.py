@@ -292,3 +292,40 @@ def test_compiled_option_loop_with_stochastic_option_policies():
     for a, b in zip(compiled, python, strict=True):
         assert np.array_equal(a, b)
     assert rng_c.bit_generator.state == rng_p.bit_generator.state
+
+
+# -- every kernel, compiled and interpreted -----------------------------------------------------
+
+
+def _interpreted(module):
+    """``module`` executed from its source with numba's ``njit`` as the identity: the kernels
+    run as plain Python (numpy scalars and arrays, the same statements)."""
+    import types
+
+    fake = types.ModuleType("numba")
+    fake.njit = lambda *args, **kwargs: (
+        (lambda f: f) if not args or not callable(args[0]) else args[0]
+    )
+    with open(module.__file__) as file:
+        source = file.read().replace("import numba\n", "")
+    copy = types.ModuleType(module.__name__)
+    copy.numba = fake
+    exec(compile(source, module.__file__, "exec"), vars(copy))
+    return copy
+
+
+@pytest.mark.parametrize("algorithm", ["r_max", "e3"])
+def test_exploration_kernels_compiled_are_the_kernels_interpreted(algorithm, monkeypatch):
+    import solvers._exploration_kernel as kernel
+    import solvers.exploration as exploration
+    from theory.examples import river_swim
+
+    mdp = river_swim(6)
+    run = getattr(exploration, algorithm)
+    compiled = run(mdp, steps=3000, rng=np.random.default_rng(4), m=5)
+    monkeypatch.setattr(exploration, "_exploration_kernel", _interpreted(kernel))
+    interpreted = run(mdp, steps=3000, rng=np.random.default_rng(4), m=5)
+    for field in ("states", "actions", "modes", "known", "optimal"):
+        assert np.array_equal(getattr(compiled, field), getattr(interpreted, field)), field
+    assert [p.step for p in compiled.plans] == [p.step for p in interpreted.plans]
+    assert len(compiled.plans) > 2  # re-plans happened inside the run
