@@ -8,7 +8,13 @@ per-claim and per-family seconds are the trials' own (CPU seconds of the trial, 
 from the run's ``--json`` output, so they add up across workers. Prints a Markdown report: one
 row per budget, the families by seconds and the ten slowest claims.
 
+``--baseline DIR`` also runs each budget on the code in ``DIR`` (a checkout of an earlier
+commit, e.g. ``git worktree add /tmp/before <commit>``: run with ``PYTHONPATH=DIR`` from
+``DIR``), alternating with the current code repeat by repeat (the two share whatever load
+the machine has), and reports both with their ratio, per budget, family and claim.
+
     python -m benchmarks.claims --budgets quick standard --repeats 2 > docs/budgets.md
+    python -m benchmarks.claims --budgets quick --baseline /tmp/before
 """
 
 from __future__ import annotations
@@ -71,8 +77,12 @@ class _PeakMemory:
         return self.peak
 
 
-def run_budget(budget, *, claims, engine, workers, seed):
-    """One ``theorem-check run`` of ``budget``: ``(wall seconds, peak bytes, document)``."""
+def run_budget(budget, *, claims, engine, workers, seed, source=None):
+    """One ``theorem-check run`` of ``budget`` (on the code in ``source`` if given):
+    ``(wall seconds, peak bytes, document)``."""
+    env, cwd = None, None
+    if source is not None:
+        env, cwd = {**os.environ, "PYTHONPATH": os.path.abspath(source)}, source
     with tempfile.TemporaryDirectory() as folder:
         command = [
             sys.executable,
@@ -93,7 +103,9 @@ def run_budget(budget, *, claims, engine, workers, seed):
         if engine != "serial":
             command += ["--workers", str(workers)]
         began = time.perf_counter()
-        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, cwd=cwd
+        )
         sampler = _PeakMemory(proc.pid)
         out, _ = proc.communicate()
         wall = time.perf_counter() - began
@@ -113,36 +125,80 @@ def _families():
     return {c["id"]: c["family"] for c in json.loads(out.stdout)["claims"]}
 
 
-def report(results, families):
-    """The Markdown report of ``{budget: (wall, peak, document)}``."""
+def _by_family(doc, families):
+    by_family = {}
+    for c in doc["claims"]:
+        family = families.get(c["id"], "?")
+        by_family[family] = by_family.get(family, 0.0) + c["seconds"]
+    return by_family
+
+
+def _ratio(before, after):
+    return f"{before / after:.1f}x" if after > 0 else "-"
+
+
+def report(results, families, baselines=None):
+    """The Markdown report of ``{budget: (wall, peak, document)}`` (and of the baseline's
+    runs, ``{budget: (wall, peak, document)}``, beside them when given)."""
+    baselines = baselines or {}
     lines = [
-        "| budget | trials | wall (s, best) | peak memory (MB) | trial seconds (sum) | verdict |",
-        "|---|---|---|---|---|---|",
+        "| budget | code | trials | wall (s, best) | peak memory (MB) | trial seconds (sum) "
+        "| verdict |",
+        "|---|---|---|---|---|---|---|",
     ]
     for budget, (wall, peak, doc) in results.items():
-        trials = sum(c["trials"] for c in doc["claims"])
-        seconds = sum(c["seconds"] for c in doc["claims"])
-        ok = all(c["verdict"] == "as-expected" for c in doc["claims"])
-        lines.append(
-            f"| {budget} | {trials} | {wall:.1f} | {peak / 2**20:.0f} | {seconds:.1f} | "
-            f"{'as expected' if ok else 'UNEXPECTED'} |"
-        )
-    for budget, (_, _, doc) in results.items():
-        by_family = {}
-        for c in doc["claims"]:
-            family = families.get(c["id"], "?")
-            by_family[family] = by_family.get(family, 0.0) + c["seconds"]
-        lines += ["", f"Trial seconds by family, `--budget {budget}`:", ""]
-        lines += ["| family | seconds |", "|---|---|"]
-        for family, seconds in sorted(by_family.items(), key=lambda kv: -kv[1]):
-            lines.append(f"| {family} | {seconds:.1f} |")
-        lines += ["", f"The ten slowest claims, `--budget {budget}`:", ""]
-        lines += ["| claim | trials | seconds | per trial |", "|---|---|---|---|"]
-        for c in sorted(doc["claims"], key=lambda c: -c["seconds"])[:10]:
+        rows = [("baseline", baselines[budget])] if budget in baselines else []
+        for code, (w, p, d) in rows + [("current", (wall, peak, doc))]:
+            trials = sum(c["trials"] for c in d["claims"])
+            seconds = sum(c["seconds"] for c in d["claims"])
+            ok = all(c["verdict"] == "as-expected" for c in d["claims"])
             lines.append(
+                f"| {budget} | {code} | {trials} | {w:.1f} | {p / 2**20:.0f} | {seconds:.1f} | "
+                f"{'as expected' if ok else 'UNEXPECTED'} |"
+            )
+        if budget in baselines:
+            before_wall, _, before_doc = baselines[budget]
+            before_seconds = sum(c["seconds"] for c in before_doc["claims"])
+            seconds = sum(c["seconds"] for c in doc["claims"])
+            lines.append(
+                f"| {budget} | ratio | | {_ratio(before_wall, wall)} | | "
+                f"{_ratio(before_seconds, seconds)} | |"
+            )
+    for budget, (_, _, doc) in results.items():
+        base = baselines.get(budget)
+        by_family = _by_family(doc, families)
+        base_family = _by_family(base[2], families) if base else {}
+        base_claims = {c["id"]: c for c in base[2]["claims"]} if base else {}
+        lines += ["", f"Trial seconds by family, `--budget {budget}`:", ""]
+        if base:
+            lines += ["| family | baseline | current | ratio |", "|---|---|---|---|"]
+        else:
+            lines += ["| family | seconds |", "|---|---|"]
+        for family, seconds in sorted(by_family.items(), key=lambda kv: -kv[1]):
+            if base:
+                before = base_family.get(family, 0.0)
+                lines.append(
+                    f"| {family} | {before:.1f} | {seconds:.1f} | {_ratio(before, seconds)} |"
+                )
+            else:
+                lines.append(f"| {family} | {seconds:.1f} |")
+        lines += ["", f"The ten slowest claims, `--budget {budget}`:", ""]
+        if base:
+            lines += [
+                "| claim | trials | seconds | per trial | baseline seconds |",
+                "|---|---|---|---|---|",
+            ]
+        else:
+            lines += ["| claim | trials | seconds | per trial |", "|---|---|---|---|"]
+        for c in sorted(doc["claims"], key=lambda c: -c["seconds"])[:10]:
+            row = (
                 f"| {c['id']} | {c['trials']} | {c['seconds']:.1f} | "
                 f"{c['seconds'] / max(1, c['trials']):.2f} |"
             )
+            if base:
+                before = base_claims.get(c["id"])
+                row += f" {before['seconds']:.1f} |" if before else " - |"
+            lines.append(row)
     return "\n".join(lines)
 
 
@@ -154,28 +210,45 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--claims", nargs="*", default=[], help="claim ids (default: every one)")
+    parser.add_argument(
+        "--baseline", metavar="DIR", help="a checkout of earlier code to run beside this one"
+    )
     args = parser.parse_args(argv)
+    if args.baseline is not None and not os.path.isdir(os.path.join(args.baseline, "checks")):
+        parser.error(f"--baseline must be a checkout of theorem-check, got {args.baseline!r}")
     if not sys.platform.startswith("linux"):
         parser.error("the peak memory is read from /proc: Linux only")
     if args.repeats < 1:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
-    results = {}
+    results, baselines = {}, {}
+    sources = [("current", None)]
+    if args.baseline is not None:
+        sources.insert(0, ("baseline", args.baseline))
     for budget in args.budgets:
-        best = None
+        best = {}
         for _ in range(args.repeats):
-            wall, peak, doc = run_budget(
-                budget, claims=args.claims, engine=args.engine, workers=args.workers, seed=args.seed
-            )
-            print(f"{budget}: {wall:.1f} s, {peak / 2**20:.0f} MB", file=sys.stderr)
-            if best is None or wall < best[0]:
-                best = (wall, max(peak, best[1]) if best else peak, doc)
-        results[budget] = best
+            for code, source in sources:
+                wall, peak, doc = run_budget(
+                    budget,
+                    claims=args.claims,
+                    engine=args.engine,
+                    workers=args.workers,
+                    seed=args.seed,
+                    source=source,
+                )
+                print(f"{budget} ({code}): {wall:.1f} s, {peak / 2**20:.0f} MB", file=sys.stderr)
+                if code not in best or wall < best[code][0]:
+                    best[code] = (wall, max(peak, best[code][1]) if code in best else peak, doc)
+        results[budget] = best["current"]
+        if "baseline" in best:
+            baselines[budget] = best["baseline"]
     print(
         f"`python -m benchmarks.claims --budgets {' '.join(args.budgets)} --repeats "
-        f"{args.repeats} --engine {args.engine} --workers {args.workers}`, "
+        f"{args.repeats} --engine {args.engine} --workers {args.workers}"
+        f"{' --baseline ' + args.baseline if args.baseline else ''}`, "
         f"{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n"
     )
-    print(report(results, _families()))
+    print(report(results, _families(), baselines))
     return 0
 
 

@@ -32,6 +32,26 @@ def test_report_sums_trials_and_seconds_and_ranks_claims():
         ]
     }
     text = report({"quick": (3.5, 200 * 2**20, doc)}, {"a": "alp", "b": "pomdp"})
-    assert "| quick | 6 | 3.5 | 200 | 8.0 | as expected |" in text
+    assert "| quick | current | 6 | 3.5 | 200 | 8.0 | as expected |" in text
     assert text.index("| pomdp | 6.0 |") < text.index("| alp | 2.0 |")
     assert text.index("| b | 2 | 6.0 | 3.00 |") < text.index("| a | 4 | 2.0 | 0.50 |")
+
+
+def test_report_beside_a_baseline_gives_ratios():
+    def doc(a, b):
+        return {
+            "claims": [
+                {"id": "a", "trials": 4, "seconds": a, "verdict": "as-expected"},
+                {"id": "b", "trials": 2, "seconds": b, "verdict": "as-expected"},
+            ]
+        }
+
+    text = report(
+        {"quick": (3.0, 2**20, doc(1.0, 2.0))},
+        {"a": "alp", "b": "pomdp"},
+        {"quick": (12.0, 2**20, doc(4.0, 20.0))},
+    )
+    assert "| quick | baseline | 6 | 12.0 | 1 | 24.0 | as expected |" in text
+    assert "| quick | ratio | | 4.0x | | 8.0x | |" in text
+    assert "| pomdp | 20.0 | 2.0 | 10.0x |" in text
+    assert "| b | 2 | 2.0 | 1.00 | 20.0 |" in text
