@@ -82,6 +82,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from solvers import _lqr_kernel
 from solvers.learning import _TransitionSampler, start_distribution
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
@@ -778,22 +779,23 @@ class LQREpisodes:
 def sample_lqr_episodes(lqr, K, rng, n_episodes, horizon):
     """``n_episodes`` episodes of ``horizon`` steps of :math:`u = -Kx + \\sigma\\varepsilon`
     on ``lqr`` from :math:`x_0 \\sim N(0, \\Sigma_0)`, with process noise :math:`N(0, W)`,
-    all advanced together."""
+    all advanced together (compiled: :mod:`solvers._lqr_kernel`)."""
     K = lqr.check_gain(K)
     check_rng(rng)
     n, H = integer(n_episodes, "n_episodes"), integer(horizon, "horizon")
     nx, m = lqr.n_states, lqr.n_controls
     start = _gaussian_factor(lqr.initial_covariance)
     process = _gaussian_factor(lqr.noise_covariance)
-    states = np.empty((n, H, nx))
     noises = rng.standard_normal((n, H, m))
-    costs = np.empty((n, H))
-    x = rng.standard_normal((n, nx)) @ start.T
-    for t in range(H):
-        u = -x @ K.T + lqr.sigma * noises[:, t]
-        states[:, t] = x
-        costs[:, t] = ((x @ lqr.Q) * x).sum(axis=1) + ((u @ lqr.R) * u).sum(axis=1)
-        x = x @ lqr.A.T + u @ lqr.B.T + rng.standard_normal((n, nx)) @ process.T
+    x0 = rng.standard_normal((n, nx)) @ start.T
+    states, costs = _lqr_kernel.lqr_episodes(
+        rng,
+        np.ascontiguousarray(x0),
+        noises,
+        *(np.ascontiguousarray(M, dtype=np.float64) for M in (K, lqr.A, lqr.B, lqr.Q, lqr.R)),
+        np.ascontiguousarray(process),
+        float(lqr.sigma),
+    )
     return LQREpisodes(states, noises, costs, K, lqr.sigma, lqr.gamma)
 
 

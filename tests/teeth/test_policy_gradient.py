@@ -285,8 +285,8 @@ def test_lqr_episodes_started_through_the_transposed_factor(monkeypatch, caught,
     sample = rewritten(
         pg,
         "sample_lqr_episodes",
-        "x = rng.standard_normal((n, nx)) @ start.T",
-        "x = rng.standard_normal((n, nx)) @ start",
+        "x0 = rng.standard_normal((n, nx)) @ start.T",
+        "x0 = rng.standard_normal((n, nx)) @ start",
     )
     monkeypatch.setattr(pg, "sample_lqr_episodes", sample)
     caught("lqr-sampled-gradients-consistent")

@@ -329,3 +329,43 @@ def test_exploration_kernels_compiled_are_the_kernels_interpreted(algorithm, mon
         assert np.array_equal(getattr(compiled, field), getattr(interpreted, field)), field
     assert [p.step for p in compiled.plans] == [p.step for p in interpreted.plans]
     assert len(compiled.plans) > 2  # re-plans happened inside the run
+
+
+def _numpy_lqr_episodes(lqr, K, rng, n, H):
+    """The numpy loop the LQR kernel replaced (all episodes one step at a time)."""
+    from solvers.policy_gradient import _gaussian_factor
+
+    start = _gaussian_factor(lqr.initial_covariance)
+    process = _gaussian_factor(lqr.noise_covariance)
+    states = np.empty((n, H, lqr.n_states))
+    noises = rng.standard_normal((n, H, lqr.n_controls))
+    costs = np.empty((n, H))
+    x = rng.standard_normal((n, lqr.n_states)) @ start.T
+    for t in range(H):
+        u = -x @ K.T + lqr.sigma * noises[:, t]
+        states[:, t] = x
+        costs[:, t] = ((x @ lqr.Q) * x).sum(axis=1) + ((u @ lqr.R) * u).sum(axis=1)
+        x = x @ lqr.A.T + u @ lqr.B.T + rng.standard_normal((n, lqr.n_states)) @ process.T
+    return states, noises, costs
+
+
+def test_compiled_lqr_episodes_draw_as_the_numpy_loop():
+    """The same draws (the generators end equal, the exploration noises are equal) and the
+    same trajectories to round-off (the kernel sums its small products left to right)."""
+    from solvers.policy_gradient import sample_lqr_episodes
+    from theory.lqr import LQR
+
+    rng = np.random.default_rng(0)
+    A = np.array([[0.9, 0.2, 0.0], [0.0, 0.8, 0.1], [0.1, 0.0, 0.7]])
+    B = rng.normal(size=(3, 2))
+    lqr = LQR(A, B, np.eye(3), np.eye(2), gamma=0.9, sigma=0.3, noise_covariance=0.1 * np.eye(3))
+    K = 0.1 * rng.normal(size=(2, 3))
+    ours, reference = np.random.default_rng(7), np.random.default_rng(7)
+    episodes = sample_lqr_episodes(lqr, K, ours, 200, 40)
+    states, noises, costs = _numpy_lqr_episodes(lqr, K, reference, 200, 40)
+    assert ours.bit_generator.state == reference.bit_generator.state
+    assert np.array_equal(episodes.noises, noises)
+    assert np.array_equal(episodes.states[:, 0], states[:, 0])
+    scale = np.abs(states).max(axis=(0, 2), keepdims=True)
+    assert np.abs(episodes.states - states).max() <= 1e-12 * scale.max()
+    assert np.allclose(episodes.costs, costs, rtol=1e-12, atol=1e-12 * costs.max())
