@@ -114,15 +114,14 @@ def _never_stops(mdp, pi, beta, init):
     """Initiation states from which the option's policy can never reach a state with beta > 0
     (the support graph of ``P_pi``, searched backwards from the stopping states)."""
     P = mdp.policy_matrix(pi, validate=False)
-    reverse = sp.csr_array(P.T)
+    # the support graph (a stored entry is an edge), searched a whole frontier at a time: the
+    # states with a successor in the frontier are its predecessors
+    edges = sp.csr_array((np.ones_like(P.data), P.indices, P.indptr), shape=P.shape)
     reached = beta > 0
-    queue = deque(np.flatnonzero(reached).tolist())
-    while queue:
-        s = queue.popleft()
-        for t in reverse.indices[reverse.indptr[s] : reverse.indptr[s + 1]]:
-            if not reached[t]:
-                reached[t] = True
-                queue.append(int(t))
+    frontier = reached.copy()
+    while frontier.any():
+        frontier = ((edges @ frontier.astype(float)) > 0) & ~reached
+        reached |= frontier
     # a state reaches a stopping state after at least one step: its successors must
     successors_reach = (P @ reached.astype(float)) > 0
     return np.flatnonzero(init & ~successors_reach)
