@@ -217,6 +217,24 @@ class LinearProgram:
         )
 
 
+def _entry_rows(A):
+    """The row of every stored entry of the CSR ``A``."""
+    return np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+
+
+def _transposed_product(A, y, absolute=False):
+    """``A.T @ y`` (``|A|.T @ y`` with ``absolute``) for CSR ``A``: the entries' products summed
+    into their columns in storage order, the order scipy's transposed product sums them, without
+    building the transpose (whose construction was most of a small program's certificate)."""
+    data = np.abs(A.data) if absolute else A.data
+    return np.bincount(A.indices, weights=data * y[_entry_rows(A)], minlength=A.shape[1])
+
+
+def _absolute_product(A, v):
+    """``|A| @ v`` for CSR ``A``, summed row by row in storage order as scipy's product."""
+    return np.bincount(_entry_rows(A), weights=np.abs(A.data) * v[A.indices], minlength=A.shape[0])
+
+
 def certificate(lp, x, duals):
     """Residuals of a primal-dual pair (module docstring), as a dict of floats."""
     # the row residuals, computed once: the violation, complementarity and optimum bound read them
@@ -234,7 +252,9 @@ def certificate(lp, x, duals):
     if duals is None:
         return {"primal_residual": primal, "objective": objective}
     y_ub, y_eq, z_l, z_u = duals.ineq, duals.eq, duals.lower, duals.upper
-    stationarity = lp.c - lp.A_ub.T @ y_ub - lp.A_eq.T @ y_eq - z_l - z_u
+    stationarity = (
+        lp.c - _transposed_product(lp.A_ub, y_ub) - _transposed_product(lp.A_eq, y_eq) - z_l - z_u
+    )
     finite_l, finite_u = np.isfinite(lp.lower), np.isfinite(lp.upper)
     sign = [
         np.max(y_ub, initial=0.0),
@@ -295,7 +315,7 @@ def _primal_perturbation(lp, x, duals, res_ub, res_eq):
     ):
         if A.shape[0]:
             entries = np.diff(A.indptr)
-            roundoff = (entries + 2) * _U * (abs(A) @ absx + np.abs(b))
+            roundoff = (entries + 2) * _U * (_absolute_product(A, absx) + np.abs(b))
             worst = max(worst, float((violation + roundoff).max()))
     finite_l, finite_u = np.isfinite(lp.lower), np.isfinite(lp.upper)
     worst = max(
@@ -319,8 +339,8 @@ def _dual_roundoff(lp, duals):
     entries = np.bincount(lp.A_ub.indices, minlength=n) + np.bincount(lp.A_eq.indices, minlength=n)
     scale = (
         np.abs(lp.c)
-        + abs(lp.A_ub).T @ np.abs(duals.ineq)
-        + abs(lp.A_eq).T @ np.abs(duals.eq)
+        + _transposed_product(lp.A_ub, np.abs(duals.ineq), absolute=True)
+        + _transposed_product(lp.A_eq, np.abs(duals.eq), absolute=True)
         + np.abs(duals.lower)
         + np.abs(duals.upper)
     )
