@@ -74,7 +74,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers import _exploration_kernel
+from solvers import _compiled
 from solvers.learning import _sampler_arrays
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
@@ -99,11 +99,7 @@ MODES = ("exploit", "explore", "wander")
 # a chain with gamma = 0.99: 15 ms per GMRES evaluation against well under 1 ms for sparse LU).
 _DIRECT_PLANNING_STATES = 2000
 _EXPLOIT, _EXPLORE, _WANDER = range(len(MODES))
-assert (_EXPLOIT, _EXPLORE, _WANDER) == (
-    _exploration_kernel.EXPLOIT,
-    _exploration_kernel.EXPLORE,
-    _exploration_kernel.WANDER,
-)
+assert (_EXPLOIT, _EXPLORE, _WANDER) == tuple(_compiled.Mode)
 
 
 def _evaluation(n_states):
@@ -408,7 +404,7 @@ def r_max(mdp, *, steps, rng, m, r_max=None, start=None, epsilon=0.1, audit=True
     seen = np.zeros(S * A, dtype=np.int64)
     step, n_known = 0, 0
     while step < steps:
-        step, s, now_known = _exploration_kernel.r_max_steps(
+        step, s, now_known = _compiled.r_max_steps(
             uniforms,
             step,
             s,
@@ -653,7 +649,7 @@ def e3(
     targets = optimal_values - epsilon
     step, to_go, n_known = 0, 0, 0
     while step < steps:
-        step, s, to_go, n_known, became_known = _exploration_kernel.e3_steps(
+        step, s, to_go, n_known, became_known = _compiled.e3_steps(
             uniforms,
             step,
             s,

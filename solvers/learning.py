@@ -47,7 +47,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from solvers import _tabular_kernel
+from solvers import _compiled
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
 from theory.mdp import check_mdp
@@ -333,7 +333,7 @@ def _sampler_arrays(mdp):
 def _run(mdp, method, *, throw, **options):
     """Validate, then learn: Q-learning (``method="q"``) or Sarsa(0), by the compiled loop for
     the ε-greedy policy and by the Python loop for a callable one (the same loop, the same
-    draws: :mod:`solvers._tabular_kernel`)."""
+    draws: :mod:`solvers._compiled`)."""
     began = time.perf_counter()
     setup = _settings(mdp, **options)
     run = _run_in_python if setup.act is not None else _run_compiled
@@ -372,20 +372,19 @@ def _extended(table, schedule, needed, check=None):
 
 
 def _run_compiled(mdp, method, setup, rng, record):
-    """The episode loop of :mod:`solvers._tabular_kernel`, extending its tables and records as
+    """The episode loop of :mod:`solvers._compiled`, extending its tables and records as
     it asks."""
-    kernel = _tabular_kernel
     S, A = mdp.n_states, mdp.n_actions
     start = setup.start
     if start is None:
-        start_mode, start_state, start_cdf = kernel.START_UNIFORM, 0, np.zeros(0)
+        start_mode, start_state, start_cdf = _compiled.Start.UNIFORM, 0, np.zeros(0)
     elif np.ndim(start) == 0:
-        start_mode, start_state, start_cdf = kernel.START_FIXED, int(start), np.zeros(0)
+        start_mode, start_state, start_cdf = _compiled.Start.FIXED, int(start), np.zeros(0)
     else:
         # as numpy.random.Generator.choice(S, p=start) builds its table
         start_cdf = np.asarray(start, dtype=np.float64).cumsum()
         start_cdf /= start_cdf[-1]
-        start_mode, start_state = kernel.START_DISTRIBUTION, 0
+        start_mode, start_state = _compiled.Start.DISTRIBUTION, 0
     schedule = setup.epsilon if callable(setup.epsilon) else None
     alpha_table = np.zeros(0)
     eps_table = np.zeros(0)
@@ -399,8 +398,8 @@ def _run_compiled(mdp, method, setup, rng, record):
     steps = np.zeros(episodes, dtype=np.int64)
     returns = np.zeros(episodes)
     truncated = np.zeros(episodes, dtype=bool)
-    istate = np.zeros(8, dtype=np.int64)
-    fstate = np.zeros(2)
+    istate = np.zeros(len(_compiled.TabularSlot), dtype=np.int64)
+    fstate = np.zeros(len(_compiled.TabularFloat))
     pending = np.zeros(4)
     fixed = (
         np.ascontiguousarray(mdp.R, dtype=np.float64),
@@ -419,7 +418,7 @@ def _run_compiled(mdp, method, setup, rng, record):
     decisions = np.zeros(S, dtype=np.int64)
     greedy_actions = np.array([_first_maximum(row) for row in Q], dtype=np.int64)
     while True:
-        code = kernel.tabular_episodes(
+        code = _compiled.tabular_episodes(
             rng,
             method == "q",
             Q,
@@ -442,19 +441,26 @@ def _run_compiled(mdp, method, setup, rng, record):
             fstate,
             pending,
         )
-        if code == kernel.DONE:
+        if code == _compiled.Request.DONE:
             break
-        needed = int(istate[kernel.NEEDED])
-        if code == kernel.NEED_ALPHA:
+        needed = int(istate[_compiled.TabularSlot.NEEDED])
+        if code == _compiled.Request.NEED_ALPHA:
             alpha_table = _extended(alpha_table, setup.step_size, needed)
-        elif code == kernel.NEED_EPSILON:
+        elif code == _compiled.Request.NEED_EPSILON:
             eps_table = _extended(eps_table, schedule, needed, check=_exploration)
         else:
             capacity *= 2
             states = np.resize(states, capacity)
             actions = np.resize(actions, capacity)
             changes = np.resize(changes, (capacity, 3))
-    recorded, n_changes, done = (int(istate[i]) for i in (kernel.RECORDED, kernel.CHANGES, 0))
+    recorded, n_changes, done = (
+        int(istate[i])
+        for i in (
+            _compiled.TabularSlot.RECORDED,
+            _compiled.TabularSlot.CHANGES,
+            _compiled.TabularSlot.EPISODE,
+        )
+    )
     return _trace(
         Q,
         steps,

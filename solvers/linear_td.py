@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from solvers import _td_kernel
+from solvers import _compiled
 from solvers.learning import _sampler_arrays
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
@@ -146,7 +146,7 @@ def sample_transitions(mdp, policy, n, rng, *, start=None):
         if s >= S:
             raise InvalidArgumentError(f"start must be a state in [0, {S}), got {start!r}")
     u_action, u_next = rng.random(n), rng.random(n)
-    states, actions, nexts = _td_kernel.trajectory(
+    states, actions, nexts = _compiled.trajectory(
         A, *_policy_arrays(pi), *_sampler_arrays(mdp), s, u_action, u_next
     )
     rewards = mdp.R[states, actions]
@@ -182,7 +182,7 @@ def sample_trajectories(mdp, policy, n, rng, *, runs, start=None):
         if first >= S:
             raise InvalidArgumentError(f"start must be a state in [0, {S}), got {start!r}")
         s = np.full(runs, first, dtype=np.int64)
-    states, actions, nexts = _td_kernel.trajectories(
+    states, actions, nexts = _compiled.trajectories(
         rng, A, *_policy_arrays(pi), *_sampler_arrays(mdp), np.asarray(s, dtype=np.int64), n
     )
     rewards = mdp.R[states, actions]
@@ -625,7 +625,7 @@ def td_lambda(
     rewards = np.stack([d.rewards for d in runs], axis=1)
     steps = np.array([step(t) for t in range(1, n + 1)], dtype=np.float64)
     every = int(record_every) if record_every else 0
-    history = _td_kernel.td_lambda_runs(
+    history = _compiled.td_lambda_runs(
         Phi,
         np.ascontiguousarray(states, dtype=np.int64),
         np.ascontiguousarray(nexts, dtype=np.int64),

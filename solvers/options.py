@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from solvers import _option_kernel
+from solvers import _compiled
 from solvers.learning import (
     LearningStatus,
     _alpha_schedule,
@@ -468,7 +468,7 @@ def _choose(Qs, s, startable, epsilon, uniforms):
 
 
 def _learn(mdp, options, method, *, throw, behaviour="options", **settings):
-    """Validate, then learn by the compiled loop (:mod:`solvers._option_kernel`)."""
+    """Validate, then learn by the compiled loop (:mod:`solvers._compiled`)."""
     began = time.perf_counter()
     world, cfg = _learner_setup(mdp, options, deterministic=method == "intra", **settings)
     Q, steps, decisions, returns, truncated, snapshots = _learn_compiled(
@@ -509,16 +509,16 @@ def _consistent(world):
 
 
 def _learn_compiled(world, cfg, method, behaviour, rng):
-    kernel = _option_kernel
     S, A, n = world.S, world.A, world.n
     start = cfg["start"]
     if start is None:
-        start_mode, start_state, start_cum, start_total = kernel.START_UNIFORM, 0, np.zeros(0), 0.0
+        start_mode, start_state = _compiled.Start.UNIFORM, 0
+        start_cum, start_total = np.zeros(0), 0.0
     elif np.ndim(start) == 0:
-        start_mode, start_state = kernel.START_FIXED, int(start)
+        start_mode, start_state = _compiled.Start.FIXED, int(start)
         start_cum, start_total = np.zeros(0), 0.0
     else:
-        start_mode, start_state = kernel.START_DISTRIBUTION, 0
+        start_mode, start_state = _compiled.Start.DISTRIBUTION, 0
         start_cum, start_total = np.cumsum(start), float(start.sum())
     action_det = np.full((n, S), -1, dtype=np.int64)
     cumulative = np.zeros((n, S, A))
@@ -534,11 +534,11 @@ def _learn_compiled(world, cfg, method, behaviour, rng):
     keep = cfg["keep"].astype(np.int64)
     Q = np.ascontiguousarray(cfg["Q"], dtype=np.float64)
     snapshots = np.zeros((keep.size, S, n))
-    istate = np.zeros(10, dtype=np.int64)
+    istate = np.zeros(len(_compiled.OptionSlot), dtype=np.int64)
     if keep.size and keep[0] == 0:
         snapshots[0] = Q
-        istate[kernel.SNAPSHOTS] = 1
-    istate[kernel.DRAWN] = kernel.BLOCK
+        istate[_compiled.OptionSlot.SNAPSHOTS] = 1
+    istate[_compiled.OptionSlot.DRAWN] = _compiled.BLOCK
     episodes = cfg["episodes"]
     steps = np.zeros(episodes, dtype=np.int64)
     decisions = np.zeros(episodes, dtype=np.int64)
@@ -568,10 +568,10 @@ def _learn_compiled(world, cfg, method, behaviour, rng):
     )
     visits = np.zeros((S, n), dtype=np.int64)
     start_ptr, start_idx = _ragged(world.startable)
-    buffer = np.zeros(kernel.BLOCK)
-    fstate = np.zeros(4)
+    buffer = np.zeros(_compiled.BLOCK)
+    fstate = np.zeros(len(_compiled.OptionFloat))
     while True:
-        code = kernel.option_episodes(
+        code = _compiled.option_episodes(
             rng,
             intra,
             behaviour == "random-actions",
@@ -591,15 +591,16 @@ def _learn_compiled(world, cfg, method, behaviour, rng):
             istate,
             fstate,
         )
-        if code == kernel.DONE:
+        if code == _compiled.Request.DONE:
             break
-        alpha_table = _extended(alpha_table, step_size, int(istate[kernel.NEEDED]))
-    return Q, steps, decisions, returns, truncated, snapshots[: istate[kernel.SNAPSHOTS]]
+        alpha_table = _extended(alpha_table, step_size, int(istate[_compiled.OptionSlot.NEEDED]))
+    kept = istate[_compiled.OptionSlot.SNAPSHOTS]
+    return Q, steps, decisions, returns, truncated, snapshots[:kept]
 
 
 def _learn_in_python(world, cfg, method, behaviour, rng):
     """The episode loop in Python: the reference the compiled loop is tested against."""
-    intra_target, smdp_target = _option_kernel.intra_target, _option_kernel.smdp_target
+    intra_target, smdp_target = _compiled.intra_target, _compiled.smdp_target
     uniforms = _Uniforms(rng)
     S, A, n = world.S, world.A, world.n
     g, epsilon, limit, step_size = cfg["gamma"], cfg["epsilon"], cfg["limit"], cfg["step_size"]

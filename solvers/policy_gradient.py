@@ -82,7 +82,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers import _lqr_kernel
+from solvers import _compiled
 from solvers.learning import _TransitionSampler, start_distribution
 from solvers.result import ResultCore, finish
 from theory.errors import InvalidArgumentError
@@ -779,7 +779,7 @@ class LQREpisodes:
 def sample_lqr_episodes(lqr, K, rng, n_episodes, horizon):
     """``n_episodes`` episodes of ``horizon`` steps of :math:`u = -Kx + \\sigma\\varepsilon`
     on ``lqr`` from :math:`x_0 \\sim N(0, \\Sigma_0)`, with process noise :math:`N(0, W)`,
-    all advanced together (compiled: :mod:`solvers._lqr_kernel`)."""
+    all advanced together (compiled: :mod:`solvers._compiled`)."""
     K = lqr.check_gain(K)
     check_rng(rng)
     n, H = integer(n_episodes, "n_episodes"), integer(horizon, "horizon")
@@ -788,7 +788,7 @@ def sample_lqr_episodes(lqr, K, rng, n_episodes, horizon):
     process = _gaussian_factor(lqr.noise_covariance)
     noises = rng.standard_normal((n, H, m))
     x0 = rng.standard_normal((n, nx)) @ start.T
-    states, costs = _lqr_kernel.lqr_episodes(
+    states, costs = _compiled.lqr_episodes(
         rng,
         np.ascontiguousarray(x0),
         noises,

@@ -557,7 +557,7 @@ def sample_intra_experiment(rng, alpha=CLAIM_LEVEL, runs=20, episodes=256):
 
 def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=2000):
     r"""The fixed point of intra-option Q-learning's *expected* update under random actions,
-    built from the learner's own target (``solvers._option_kernel.intra_target``, the formula under
+    built from the learner's own target (``solvers._compiled.intra_target``, the formula under
     test): a deterministic option :math:`o` is updated at :math:`s` when the action drawn is
     :math:`\pi_o(s)`, toward :math:`E_{s'}[\text{target}(R(s, \pi_o(s)), \gamma,
     \beta_o(s'), Q(s', o), \max_{o' \ni s'}Q(s', o'))]` (the reward alone at a terminal
@@ -569,7 +569,7 @@ def _expected_target_fixed_point(mdp, options, terminal, *, tol, max_sweeps=2000
     last sweep's change."""
     from solvers import options as option_learners
 
-    _intra_target = option_learners._option_kernel.intra_target
+    _intra_target = option_learners._compiled.intra_target
     S, A = mdp.n_states, mdp.n_actions
     P = mdp.P.toarray().reshape(S, A, S)
     policies = np.column_stack([np.asarray(o.policy, dtype=np.int64) for o in options])

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import checks.claims.exploration as exploration_claims
-import solvers._exploration_kernel
+import solvers._compiled
 import solvers.exploration
 import theory.exploration
 from theory.policy_system import solve_policy_system
@@ -132,9 +132,9 @@ def test_e3_wandering_with_the_most_tried_action(monkeypatch, caught, rewritten_
     """max for min: wandering repeats the action tried most, the others are never tried, the
     state never becomes known, and wandering does not stop."""
     kernel = rewritten_module(
-        solvers._exploration_kernel, "if tries[j] < tries[best]:", "if tries[j] > tries[best]:"
+        solvers._compiled, "if tries[j] < tries[best]:", "if tries[j] > tries[best]:"
     )
-    monkeypatch.setattr(solvers.exploration, "_exploration_kernel", kernel)
+    monkeypatch.setattr(solvers.exploration, "_compiled", kernel)
     caught("e3-explores-then-exploits")
 
 

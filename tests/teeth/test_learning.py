@@ -5,7 +5,7 @@ and a GLIE schedule whose decision count never advances."""
 import dataclasses
 
 import checks.claims.learning as learning_claims
-import solvers._tabular_kernel
+import solvers._compiled
 import solvers.learning
 
 
@@ -36,8 +36,8 @@ def test_sarsa_without_the_discount(monkeypatch, caught):
 def test_glie_schedule_whose_count_never_advances(monkeypatch, caught, rewritten_module):
     """The schedule always sees its first decision: epsilon stays at 1, so Sarsa evaluates the
     uniformly random policy instead of improving it."""
-    kernel = rewritten_module(solvers._tabular_kernel, "decisions[s] = n", "decisions[s] = 0")
-    monkeypatch.setattr(solvers.learning, "_tabular_kernel", kernel)
+    kernel = rewritten_module(solvers._compiled, "decisions[s] = n", "decisions[s] = 0")
+    monkeypatch.setattr(solvers.learning, "_compiled", kernel)
     caught("sarsa-converges-under-glie")
 
 
@@ -60,16 +60,14 @@ def test_sarsa_bootstrapping_from_the_max(monkeypatch, caught):
 
 def test_sarsa_bootstrapping_from_the_action_just_taken(monkeypatch, caught, rewritten_module):
     """Q(s', a) for Q(s', a'): the bootstrap reads the action of the current step."""
-    kernel = rewritten_module(
-        solvers._tabular_kernel, "bootstrap = Q[s2, a2]", "bootstrap = Q[s2, a]"
-    )
-    monkeypatch.setattr(solvers.learning, "_tabular_kernel", kernel)
+    kernel = rewritten_module(solvers._compiled, "bootstrap = Q[s2, a2]", "bootstrap = Q[s2, a]")
+    monkeypatch.setattr(solvers.learning, "_compiled", kernel)
     caught("sarsa-fixed-epsilon-converges-to-soft-optimum")
 
 
 def test_episode_time_limit_off_by_one(monkeypatch, caught, rewritten_module):
     """The episode loop run while ``t <= limit``: every time-limited episode one step too
     long. No error a statistical decision sees moves; the learners' step counts do."""
-    kernel = rewritten_module(solvers._tabular_kernel, "and t < limit:", "and t <= limit:")
-    monkeypatch.setattr(solvers.learning, "_tabular_kernel", kernel)
+    kernel = rewritten_module(solvers._compiled, "and t < limit:", "and t <= limit:")
+    monkeypatch.setattr(solvers.learning, "_compiled", kernel)
     caught("q-learning-converges")

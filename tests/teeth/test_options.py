@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 
 import checks.claims.options as options_claims
-import solvers._option_kernel
+import solvers._compiled
 import solvers.options
 
 
@@ -68,11 +68,11 @@ def _intra_target_rewritten(monkeypatch, rewritten_module, new):
     """The learner's target replaced (in the compiled loop and in the expected update the
     claim builds from it)."""
     kernel = rewritten_module(
-        solvers._option_kernel,
+        solvers._compiled,
         "return reward + gamma * ((1 - beta_next) * same_next + beta_next * best_next)",
         new,
     )
-    monkeypatch.setattr(solvers.options, "_option_kernel", kernel)
+    monkeypatch.setattr(solvers.options, "_compiled", kernel)
 
 
 def test_intra_option_target_that_never_continues_the_option(monkeypatch, caught, rewritten_module):

@@ -14,7 +14,7 @@ import pytest
 import scipy.sparse as sp
 
 import checks.claims.td as td_claims
-import solvers._td_kernel
+import solvers._compiled
 import solvers.linear_td
 from theory.mdp import FiniteMDP
 from theory.td import StationaryDistribution
@@ -149,21 +149,21 @@ def test_sherman_morrison_for_a_symmetric_update(monkeypatch, caught):
 def test_td_errors_without_the_discount(monkeypatch, caught, rewritten_module):
     """TD(lambda) bootstrapping with gamma = 1: it heads for another fixed point (or none)."""
     kernel = rewritten_module(
-        solvers._td_kernel,
+        solvers._compiled,
         "delta = rewards[t, r] + gamma * next_value - value",
         "delta = rewards[t, r] + next_value - value",
     )
-    monkeypatch.setattr(solvers.linear_td, "_td_kernel", kernel)
+    monkeypatch.setattr(solvers.linear_td, "_compiled", kernel)
     caught("td-lambda-converges")
 
 
 def test_td_errors_with_the_sign_flipped(monkeypatch, caught, rewritten_module):
     kernel = rewritten_module(
-        solvers._td_kernel,
+        solvers._compiled,
         "delta = rewards[t, r] + gamma * next_value - value",
         "delta = value - rewards[t, r] - gamma * next_value",
     )
-    monkeypatch.setattr(solvers.linear_td, "_td_kernel", kernel)
+    monkeypatch.setattr(solvers.linear_td, "_compiled", kernel)
     caught("td-lambda-converges")
 
 

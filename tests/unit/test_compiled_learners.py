@@ -316,14 +316,14 @@ def _interpreted(module):
 
 @pytest.mark.parametrize("algorithm", ["r_max", "e3"])
 def test_exploration_kernels_compiled_are_the_kernels_interpreted(algorithm, monkeypatch):
-    import solvers._exploration_kernel as kernel
+    import solvers._compiled as kernel
     import solvers.exploration as exploration
     from theory.examples import river_swim
 
     mdp = river_swim(6)
     run = getattr(exploration, algorithm)
     compiled = run(mdp, steps=3000, rng=np.random.default_rng(4), m=5)
-    monkeypatch.setattr(exploration, "_exploration_kernel", _interpreted(kernel))
+    monkeypatch.setattr(exploration, "_compiled", _interpreted(kernel))
     interpreted = run(mdp, steps=3000, rng=np.random.default_rng(4), m=5)
     for field in ("states", "actions", "modes", "known", "optimal"):
         assert np.array_equal(getattr(compiled, field), getattr(interpreted, field)), field
