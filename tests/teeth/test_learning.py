@@ -71,3 +71,40 @@ def test_episode_time_limit_off_by_one(monkeypatch, caught, rewritten_module):
     kernel = rewritten_module(solvers._compiled, "and t < limit:", "and t <= limit:")
     monkeypatch.setattr(solvers.learning, "_compiled", kernel)
     caught("q-learning-converges")
+
+
+def test_reference_loop_with_sarsa_bootstrapping_from_the_action_just_taken(
+    monkeypatch, caught, rewritten
+):
+    """A bug in the Python loop, which only callable policies and the cross-check run."""
+    current = rewritten(
+        solvers.learning, "_run_in_python", "bootstrap = Qs[s2][a2]", "bootstrap = Qs[s2][a]"
+    )
+    monkeypatch.setattr(solvers.learning, "_run_in_python", current)
+    caught("compiled-loops-equal-reference-loops")
+
+
+def test_compiled_draw_off_by_one_in_the_row(monkeypatch, caught, rewritten_module):
+    """The transition draw's search from the row's second entry: every first successor is
+    drawn as the second, in the compiled loops only."""
+    kernel = rewritten_module(
+        solvers._compiled,
+        'k = lo + np.searchsorted(cum[lo:hi], target, side="right")',
+        'k = lo + 1 + np.searchsorted(cum[lo + 1 : hi], target, side="right")',
+    )
+    monkeypatch.setattr(solvers.learning, "_compiled", kernel)
+    caught("compiled-loops-equal-reference-loops")
+
+
+def test_reference_option_loop_without_the_option_discount(monkeypatch, caught, rewritten):
+    """SMDP Q-learning's Python loop with gamma^k dropped from its target."""
+    import solvers.options
+
+    current = rewritten(
+        solvers.options,
+        "_learn_in_python",
+        "smdp_target(cumulative, power, best(s))",
+        "smdp_target(cumulative, 1.0, best(s))",
+    )
+    monkeypatch.setattr(solvers.options, "_learn_in_python", current)
+    caught("compiled-loops-equal-reference-loops")
