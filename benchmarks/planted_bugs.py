@@ -294,7 +294,53 @@ def _coverage_map(data_file):
             if "import" in names or "" in names:
                 claims = ["*"]
             out[(rel, line)] = claims
+    compiled = Path(str(data_file) + ".compiled.json")
+    if compiled.exists():
+        for (rel, line), claims in _compiled_lines(json.loads(compiled.read_text())).items():
+            out[(rel, line)] = sorted(set(out.get((rel, line), [])) | set(claims))
     return out
+
+
+def _compiled_lines(callers):
+    """``{(file, line): [claim ids]}`` for the numba kernels of ``solvers/_compiled.py``, which
+    coverage cannot trace (they run as machine code): every line of a kernel the claims called
+    is theirs, and every line of a helper (a compiled function no claim calls directly, only
+    other kernels) belongs to every claim that called any kernel."""
+    import inspect
+
+    import solvers._compiled as compiled
+
+    rel = "solvers/_compiled.py"
+    everyone = sorted({c for claims in callers.values() for c in claims})
+    out = {}
+    for name, value in vars(compiled).items():
+        function = getattr(value, "py_func", None)
+        if function is None:
+            continue
+        lines, first = inspect.getsourcelines(function)
+        claims = callers.get(name, everyone)
+        for line in range(first, first + len(lines)):
+            out[(rel, line)] = claims
+    return out
+
+
+def _record_compiled_callers(current_claim):
+    """Wrap every kernel of ``solvers._compiled`` that the solvers call (as module attributes)
+    so that each call records the claim running: ``{kernel: [claim ids]}``, filled as the map
+    runs."""
+    import solvers._compiled as compiled
+
+    callers = {}
+    for name, value in list(vars(compiled).items()):
+        if getattr(value, "py_func", None) is None or name.startswith("_"):
+            continue
+
+        def recorded(*args, _kernel=value, _name=name, **kwargs):
+            callers.setdefault(_name, set()).add(current_claim[0])
+            return _kernel(*args, **kwargs)
+
+        setattr(compiled, name, recorded)
+    return callers
 
 
 def cmd_map(args):
@@ -311,8 +357,11 @@ def cmd_map(args):
 
     claims = all_claims()
     seconds = {}
+    current = [None]
+    callers = _record_compiled_callers(current)
     for k, claim in enumerate(claims, 1):
         cov.switch_context(claim.id)
+        current[0] = claim.id
         start = time.perf_counter()
         for t in range(claim.trials["quick"]):
             run_trial(claim.id, 0, t, "quick")
@@ -321,6 +370,9 @@ def cmd_map(args):
     cov.stop()
     cov.save()
     Path(str(args.data) + ".seconds.json").write_text(json.dumps(seconds, indent=1))
+    Path(str(args.data) + ".compiled.json").write_text(
+        json.dumps({name: sorted(claims) for name, claims in callers.items()}, indent=1)
+    )
 
 
 def cmd_generate(args):

@@ -53,3 +53,18 @@ def test_docstrings_raises_asserts_and_clock_readings_are_left_alone():
 def test_sites_know_their_function():
     functions = {s["function"] for s in mutation_sites("example.py", SOURCE)}
     assert functions == {"value", "check_shape"}
+
+
+def test_compiled_kernels_are_mapped_to_the_claims_that_call_them():
+    """coverage cannot trace numba kernels; the map attributes their lines to the claims that
+    called them, and a helper's lines to every claim that called any kernel."""
+    import inspect
+
+    import solvers._compiled as compiled
+    from benchmarks.planted_bugs import _compiled_lines
+
+    lines = _compiled_lines({"tabular_episodes": ["a"], "trajectories": ["b"]})
+    _, first = inspect.getsourcelines(compiled.tabular_episodes.py_func)
+    assert lines[("solvers/_compiled.py", first + 5)] == ["a"]
+    _, helper = inspect.getsourcelines(compiled._entry.py_func)
+    assert lines[("solvers/_compiled.py", helper + 2)] == ["a", "b"]
