@@ -202,6 +202,39 @@ def report(results, families, baselines=None):
     return "\n".join(lines)
 
 
+def latex_table(results, baselines=None, command=""):
+    """The budgets' row table as LaTeX (booktabs), for the paper's ``tables/budgets.tex``."""
+    from checks.latex import latex_escape
+
+    baselines = baselines or {}
+    rows = []
+    for budget, (wall, peak, doc) in results.items():
+        runs = [("baseline", baselines[budget])] if budget in baselines else []
+        for code, (w, p, d) in runs + [("current", (wall, peak, doc))]:
+            trials = sum(c["trials"] for c in d["claims"])
+            seconds = sum(c["seconds"] for c in d["claims"])
+            rows.append(
+                f"{budget} & {code} & {trials} & {w:.1f} & {p / 2**20:.0f} & {seconds:.1f} \\\\"
+            )
+    return "\n".join(
+        [
+            "\\begin{table}[htbp]",
+            "  \\centering",
+            "  \\begin{tabular}{llrrrr}",
+            "    \\toprule",
+            "    budget & code & trials & wall (s) & peak memory (MB) & trial seconds \\\\",
+            "    \\midrule",
+            *("    " + row for row in rows),
+            "    \\bottomrule",
+            "  \\end{tabular}",
+            f"  \\caption{{What a budget costs on 2 cores: {latex_escape(command)}.}}",
+            "  \\label{tab:budgets}",
+            "\\end{table}",
+            "",
+        ]
+    )
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budgets", nargs="+", choices=BUDGETS, default=["quick"])
@@ -212,6 +245,9 @@ def main(argv=None):
     parser.add_argument("--claims", nargs="*", default=[], help="claim ids (default: every one)")
     parser.add_argument(
         "--baseline", metavar="DIR", help="a checkout of earlier code to run beside this one"
+    )
+    parser.add_argument(
+        "--latex", metavar="FILE", help="also write the budgets' table as LaTeX (the paper's)"
     )
     args = parser.parse_args(argv)
     if args.baseline is not None and not os.path.isdir(os.path.join(args.baseline, "checks")):
@@ -242,13 +278,16 @@ def main(argv=None):
         results[budget] = best["current"]
         if "baseline" in best:
             baselines[budget] = best["baseline"]
-    print(
-        f"`python -m benchmarks.claims --budgets {' '.join(args.budgets)} --repeats "
+    command = (
+        f"python -m benchmarks.claims --budgets {' '.join(args.budgets)} --repeats "
         f"{args.repeats} --engine {args.engine} --workers {args.workers}"
-        f"{' --baseline ' + args.baseline if args.baseline else ''}`, "
-        f"{time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n"
+        f"{' --baseline ' + args.baseline if args.baseline else ''}"
     )
+    print(f"`{command}`, {time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n")
     print(report(results, _families(), baselines))
+    if args.latex:
+        with open(args.latex, "w") as out:
+            out.write(latex_table(results, baselines, f"{command}, {time.strftime('%Y-%m-%d')}"))
     return 0
 
 

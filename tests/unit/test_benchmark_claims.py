@@ -55,3 +55,13 @@ def test_report_beside_a_baseline_gives_ratios():
     assert "| quick | ratio | | 4.0x | | 8.0x | |" in text
     assert "| pomdp | 20.0 | 2.0 | 10.0x |" in text
     assert "| b | 2 | 2.0 | 1.00 | 20.0 |" in text
+
+
+def test_latex_table_has_a_row_per_run():
+    from benchmarks.claims import latex_table
+
+    doc = {"claims": [{"id": "a", "trials": 3, "seconds": 2.0, "verdict": "as-expected"}]}
+    text = latex_table({"quick": (3.0, 2**20, doc)}, {"quick": (6.0, 2**20, doc)}, "cmd_x")
+    assert "quick & baseline & 3 & 6.0 & 1 & 2.0 \\\\" in text
+    assert "quick & current & 3 & 3.0 & 1 & 2.0 \\\\" in text
+    assert "cmd\\_x" in text and "\\label{tab:budgets}" in text
