@@ -115,9 +115,10 @@ def _max(row):
 
 
 @numba.njit(cache=True)
-def _epsilon_greedy(rng, s, u_explore, u_action, Q, epsilon, eps_table, decisions, istate):
-    """ε-greedy choice; returns -1 (with the needed count in ``istate``) when the schedule's
-    table is too short, without counting the decision."""
+def _epsilon_greedy(s, u_explore, u_action, Q, epsilon, eps_table, decisions, istate):
+    """ε-greedy choice (a constant ``epsilon``, or ``epsilon < 0`` and the schedule's values
+    in ``eps_table``); returns -1 (with the needed count in ``istate``) when the table is too
+    short, without counting the decision."""
     A = Q.shape[1]
     if eps_table.shape[0] > 0 or epsilon < 0:
         n = decisions[s] + 1
@@ -170,12 +171,12 @@ def tabular_episodes(
     fstate,
     pending,
 ):
-    """Run (or resume) the episodes; returns a request code (module docstring).
+    """Run (or resume) the episodes; returns a :class:`Request`.
 
     ``pending`` holds the three uniforms of a step interrupted after its draws (a schedule's
     table ran out while choosing the next action), so that a resumed step redraws nothing:
-    ``pending[3] == 1`` marks one. ``epsilon < 0`` with an empty table cannot happen (the
-    caller passes a constant rate or a table)."""
+    ``pending[3] == 1`` marks one. ``constant_step < 0`` and ``epsilon < 0`` mark schedules,
+    read from ``alpha_table`` and ``eps_table``."""
     S, A = Q.shape
     episodes = steps.shape[0]
     while istate[TabularSlot.EPISODE] < episodes:
@@ -193,9 +194,7 @@ def tabular_episodes(
                 pending[2] = rng.random()
                 pending[3] = 1
             s = int(pending[0])
-            a = _epsilon_greedy(
-                rng, s, pending[1], pending[2], Q, epsilon, eps_table, decisions, istate
-            )
+            a = _epsilon_greedy(s, pending[1], pending[2], Q, epsilon, eps_table, decisions, istate)
             if a < 0:
                 return Request.NEED_EPSILON
             pending[3] = 0
@@ -242,7 +241,7 @@ def tabular_episodes(
                     return Request.NEED_ALPHA
                 lr = alpha_table[n - 1]
             a2 = _epsilon_greedy(
-                rng, s2, pending[1], pending[2], Q, epsilon, eps_table, decisions, istate
+                s2, pending[1], pending[2], Q, epsilon, eps_table, decisions, istate
             )
             if a2 < 0:
                 istate[TabularSlot.STATE] = s
