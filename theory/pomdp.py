@@ -173,6 +173,22 @@ class FinitePOMDP:
         )
 
     @classmethod
+    def from_pomdp_file(cls, path, *, atol=1e-6):
+        """Read a POMDP in Cassandra's file format (the ``.POMDP`` files of pomdp-solve,
+        SARSOP, POMDPs.jl): :func:`theory.pomdp_file.read_pomdp_file`. ``atol`` is the
+        tolerance on the row sums (files print rounded probabilities)."""
+        from theory.pomdp_file import read_pomdp_file
+
+        return read_pomdp_file(path, atol=atol)
+
+    def to_pomdp_file(self, path):
+        """Write this POMDP in Cassandra's file format (exact numbers, expected rewards):
+        :func:`theory.pomdp_file.write_pomdp_file`."""
+        from theory.pomdp_file import write_pomdp_file
+
+        write_pomdp_file(self, path)
+
+    @classmethod
     def from_spec(cls, spec):
         """Build a POMDP from a small declarative form, with names.
 
