@@ -25,9 +25,11 @@ from theory.mdp import FiniteMDP, check_mdp
 from theory.validation import integer
 
 __all__ = [
+    "beliefs",
     "discounts",
     "feature_matrices",
     "finite_mdps",
+    "finite_pomdps",
     "invertible_matrices",
     "orthogonal_matrices",
     "policies",
@@ -139,6 +141,85 @@ def finite_mdps(
         unavailable,
         reward_scale,
     )
+
+
+@st.composite
+def _finite_pomdps(draw, mdps, min_observations, max_observations, sparse):
+    from theory.pomdp import FinitePOMDP
+
+    mdp = draw(mdps)
+    S, A = mdp.n_states, mdp.n_actions
+    Z = draw(st.integers(min_observations, max_observations))
+    positive = st.floats(0.01, 1.0)
+    entries = st.just(0.0) | positive if sparse else positive
+    weights = draw(hnp.arrays(np.float64, (S * A, Z), elements=entries))
+    # every row keeps one possible observation
+    anchor = draw(hnp.arrays(np.int64, (S * A,), elements=st.integers(0, Z - 1)))
+    weights[np.arange(S * A), anchor] += draw(positive)
+    O = weights / weights.sum(axis=1, keepdims=True)
+    initial = draw(hnp.arrays(np.float64, (S,), elements=st.floats(0.0, 1.0)))
+    initial[draw(st.integers(0, S - 1))] += 1e-3
+    return FinitePOMDP(mdp, O, initial=initial / initial.sum())
+
+
+def finite_pomdps(
+    *,
+    min_states=1,
+    max_states=4,
+    min_actions=1,
+    max_actions=3,
+    min_observations=1,
+    max_observations=3,
+    gamma=None,
+    sparse=True,
+):
+    """Finite POMDPs: the hidden dynamics of :func:`finite_mdps` (every action available),
+    observation rows and an initial belief drawn valid.
+
+    Parameters
+    ----------
+    min_states, max_states, min_actions, max_actions, min_observations, max_observations : int
+        Size ranges.
+    gamma : strategy of float, optional
+        Discounts; :func:`discounts` by default.
+    sparse : bool
+        Let observation rows have impossible observations (zeros), which the belief update
+        must handle: an observation of probability 0 after an action is refused, not turned
+        into NaN.
+    """
+    _check_range("min_states", min_states, "max_states", max_states, 1)
+    _check_range("min_actions", min_actions, "max_actions", max_actions, 1)
+    _check_range("min_observations", min_observations, "max_observations", max_observations, 1)
+    if sparse not in (True, False):
+        raise InvalidArgumentError(f"sparse must be True or False, got {sparse!r}")
+    mdps = finite_mdps(
+        min_states=min_states,
+        max_states=max_states,
+        min_actions=min_actions,
+        max_actions=max_actions,
+        gamma=gamma,
+    )
+    return _finite_pomdps(mdps, min_observations, max_observations, sparse)
+
+
+def beliefs(pomdp, *, vertices=True):
+    """Beliefs over the states of ``pomdp``: probability vectors, with the simplex's vertices
+    (certain states) drawn often when ``vertices`` (where belief updates and value functions
+    have their edge cases)."""
+    from theory.pomdp import FinitePOMDP
+
+    if not isinstance(pomdp, FinitePOMDP):
+        raise InvalidArgumentError(f"pomdp must be a FinitePOMDP, got {type(pomdp).__name__}")
+    if vertices not in (True, False):
+        raise InvalidArgumentError(f"vertices must be True or False, got {vertices!r}")
+    S = pomdp.n_states
+    weights = hnp.arrays(np.float64, (S,), elements=st.floats(0.0, 1.0)).map(
+        lambda w: np.where(w.sum() > 0, w, np.ones(S))
+    )
+    interior = weights.map(lambda w: w / w.sum())
+    if not vertices:
+        return interior
+    return st.integers(0, S - 1).map(lambda s: np.eye(S)[s]) | interior
 
 
 def value_functions(n_states, *, scale=10.0):

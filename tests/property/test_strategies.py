@@ -66,6 +66,12 @@ def test_potentials(phi):
         (lambda: S.spd_matrices(3, max_condition=0.5), r"max_condition must be a finite number"),
         (lambda: S.feature_matrices(3, 5), r"n_features=5 exceeds n_states=3"),
         (lambda: S.potentials(3, zero_at=(4,)), r"zero_at has states outside \[0, 3\): \[4\]"),
+        (
+            lambda: S.finite_pomdps(min_observations=3, max_observations=2),
+            r"min_observations=3 exceeds max_observations=2",
+        ),
+        (lambda: S.finite_pomdps(sparse=None), r"sparse must be True or False, got None"),
+        (lambda: S.beliefs("tiger"), r"pomdp must be a FinitePOMDP, got str"),
     ],
 )
 def test_argument_validation_names_the_argument(make, message):
@@ -86,3 +92,51 @@ def test_median_confidence_interval_brackets_the_sample_median_and_nests(xs, alp
     assert lo <= np.median(xs) <= hi and lo in xs and hi in xs
     lo2, hi2 = median_confidence_interval(xs, alpha / 10)
     assert lo2 <= lo and hi <= hi2
+
+
+@given(S.finite_pomdps(max_states=4, max_observations=3))
+def test_pomdps_are_valid_and_round_trip_through_their_file(pomdp):
+    """Every drawn POMDP is valid (the constructor checks it) and its .POMDP file reads back
+    as the same model."""
+    import os
+    import tempfile
+
+    from theory.pomdp import FinitePOMDP
+
+    assert np.allclose(pomdp.O.sum(axis=1), 1.0) and np.isclose(pomdp.initial.sum(), 1.0)
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "drawn.POMDP")
+        pomdp.to_pomdp_file(path)
+        back = FinitePOMDP.from_pomdp_file(path, atol=1e-12)
+    assert np.array_equal(back.mdp.P.toarray(), pomdp.mdp.P.toarray())
+    assert np.array_equal(back.O.toarray(), pomdp.O.toarray())
+    assert np.array_equal(back.mdp.R, pomdp.mdp.R)
+    assert np.array_equal(back.initial, pomdp.initial)
+
+
+@given(
+    S.finite_pomdps(max_states=4, max_observations=3).flatmap(
+        lambda p: st.tuples(st.just(p), S.beliefs(p), st.integers(0, p.n_actions - 1))
+    )
+)
+def test_beliefs_and_the_update_against_bayes_rule_by_enumeration(case):
+    """A drawn belief is a distribution; the update of each possible observation is Bayes'
+    rule, summed here state by state; an impossible one is refused, never NaN."""
+    from theory.errors import InvalidArgumentError
+
+    pomdp, b, a = case
+    assert (b >= 0).all() and np.isclose(b.sum(), 1.0)
+    S, A, Z = pomdp.n_states, pomdp.n_actions, pomdp.n_observations
+    P = pomdp.mdp.P.toarray()
+    O = pomdp.O.toarray()
+    for o in range(Z):
+        joint = np.array(
+            [sum(b[s] * P[s * A + a, s2] for s in range(S)) * O[s2 * A + a, o] for s2 in range(S)]
+        )
+        if joint.sum() > 0:
+            update = pomdp.update(b, action=a, observation=o)
+            assert np.allclose(update.beliefs[0], joint / joint.sum(), rtol=0, atol=1e-12)
+            assert np.isclose(update.probability[0], joint.sum(), rtol=0, atol=1e-12)
+        else:
+            with pytest.raises(InvalidArgumentError, match="probability 0"):
+                pomdp.update(b, action=a, observation=o)
