@@ -509,6 +509,8 @@ def _consistent(world):
 
 
 def _learn_compiled(world, cfg, method, behaviour, rng):
+    """The compiled episode loop (:mod:`solvers._compiled`) on the arrays it reads, extending
+    the step-size table as it asks: ``(Q, steps, decisions, returns, truncated, snapshots)``."""
     S, A, n = world.S, world.A, world.n
     start = cfg["start"]
     if start is None:
@@ -528,9 +530,8 @@ def _learn_compiled(world, cfg, method, behaviour, rng):
         else:
             cumulative[o] = world.cumulative[o]
     intra = method == "intra"
-    consistent_ptr, consistent_idx = _ragged(_consistent(world) if intra else [])
-    if not intra:
-        consistent_ptr = np.zeros(S * A + 1, dtype=np.int64)
+    # SMDP learning updates no option along the way: no consistent options anywhere
+    consistent_ptr, consistent_idx = _ragged(_consistent(world) if intra else [[]] * (S * A))
     keep = cfg["keep"].astype(np.int64)
     Q = np.ascontiguousarray(cfg["Q"], dtype=np.float64)
     snapshots = np.zeros((keep.size, S, n))
