@@ -93,13 +93,13 @@ __all__ = [
     "r_max",
 ]
 
-MODES = ("exploit", "explore", "wander")
+# a step's mode, as the compiled loops record it (solvers._compiled.Mode), by name
+MODES = tuple(mode.name.lower() for mode in _compiled.Mode)
 # The models re-planned here are small and chain-like: "auto" evaluation hands systems above
 # 100 states to Krylov methods, which crawl on slowly mixing chains (a 101-state R-max model of
 # a chain with gamma = 0.99: 15 ms per GMRES evaluation against well under 1 ms for sparse LU).
 _DIRECT_PLANNING_STATES = 2000
-_EXPLOIT, _EXPLORE, _WANDER = range(len(MODES))
-assert (_EXPLOIT, _EXPLORE, _WANDER) == tuple(_compiled.Mode)
+_EXPLOIT, _EXPLORE, _WANDER = (int(mode) for mode in _compiled.Mode)
 
 
 def _evaluation(n_states):
