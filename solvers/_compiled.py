@@ -20,6 +20,9 @@ and E³ plan in Python. The kernel then returns a :class:`Request` (or, for the 
 loops, the step of the event) with its loop's state kept in the caller's arrays, the caller
 extends the table or the buffer or plans, and calls again; the loop resumes where it stopped.
 
+The kernels read an enum's ``.value`` (a plain integer): numba 0.59, the floor, cannot index an
+array with an ``IntEnum`` member, nor store one into an integer array.
+
 Sections: the shared transition draw; Q-learning and Sarsa(0); SMDP and intra-option
 Q-learning; trajectories and TD(λ); R-max and E³; LQR episodes.
 """
@@ -123,7 +126,7 @@ def _epsilon_greedy(s, u_explore, u_action, Q, epsilon, eps_table, decisions, is
     if eps_table.shape[0] > 0 or epsilon < 0:
         n = decisions[s] + 1
         if n > eps_table.shape[0]:
-            istate[TabularSlot.NEEDED] = n
+            istate[TabularSlot.NEEDED.value] = n
             return -1
         decisions[s] = n
         explore = u_explore < eps_table[n - 1]
@@ -179,13 +182,13 @@ def tabular_episodes(
     read from ``alpha_table`` and ``eps_table``."""
     S, A = Q.shape
     episodes = steps.shape[0]
-    while istate[TabularSlot.EPISODE] < episodes:
-        ep = istate[TabularSlot.EPISODE]
-        if istate[TabularSlot.IN_EPISODE] == 0:
+    while istate[TabularSlot.EPISODE.value] < episodes:
+        ep = istate[TabularSlot.EPISODE.value]
+        if istate[TabularSlot.IN_EPISODE.value] == 0:
             if pending[3] == 0:
-                if start_mode == Start.FIXED:
+                if start_mode == Start.FIXED.value:
                     s = start_state
-                elif start_mode == Start.UNIFORM:
+                elif start_mode == Start.UNIFORM.value:
                     s = rng.integers(0, S)
                 else:
                     s = np.searchsorted(start_cdf, rng.random(), side="right")
@@ -196,30 +199,30 @@ def tabular_episodes(
             s = int(pending[0])
             a = _epsilon_greedy(s, pending[1], pending[2], Q, epsilon, eps_table, decisions, istate)
             if a < 0:
-                return Request.NEED_EPSILON
+                return Request.NEED_EPSILON.value
             pending[3] = 0
-            istate[TabularSlot.STATE] = s
-            istate[TabularSlot.ACTION] = a
-            istate[TabularSlot.T] = 0
-            istate[TabularSlot.IN_EPISODE] = 1
-            fstate[TabularFloat.RETURN] = 0.0
-            fstate[TabularFloat.DISCOUNT] = 1.0
-        s = istate[TabularSlot.STATE]
-        a = istate[TabularSlot.ACTION]
-        t = istate[TabularSlot.T]
-        ret = fstate[TabularFloat.RETURN]
-        disc = fstate[TabularFloat.DISCOUNT]
+            istate[TabularSlot.STATE.value] = s
+            istate[TabularSlot.ACTION.value] = a
+            istate[TabularSlot.T.value] = 0
+            istate[TabularSlot.IN_EPISODE.value] = 1
+            fstate[TabularFloat.RETURN.value] = 0.0
+            fstate[TabularFloat.DISCOUNT.value] = 1.0
+        s = istate[TabularSlot.STATE.value]
+        a = istate[TabularSlot.ACTION.value]
+        t = istate[TabularSlot.T.value]
+        ret = fstate[TabularFloat.RETURN.value]
+        disc = fstate[TabularFloat.DISCOUNT.value]
         while not terminal[s] and t < limit:
             if record and (
-                istate[TabularSlot.RECORDED] >= states_out.shape[0]
-                or istate[TabularSlot.CHANGES] >= changes.shape[0]
+                istate[TabularSlot.RECORDED.value] >= states_out.shape[0]
+                or istate[TabularSlot.CHANGES.value] >= changes.shape[0]
             ):
-                istate[TabularSlot.STATE] = s
-                istate[TabularSlot.ACTION] = a
-                istate[TabularSlot.T] = t
-                fstate[TabularFloat.RETURN] = ret
-                fstate[TabularFloat.DISCOUNT] = disc
-                return Request.NEED_RECORD
+                istate[TabularSlot.STATE.value] = s
+                istate[TabularSlot.ACTION.value] = a
+                istate[TabularSlot.T.value] = t
+                fstate[TabularFloat.RETURN.value] = ret
+                fstate[TabularFloat.DISCOUNT.value] = disc
+                return Request.NEED_RECORD.value
             if pending[3] == 0:
                 pending[0] = rng.random()
                 pending[1] = rng.random()
@@ -232,29 +235,29 @@ def tabular_episodes(
             if constant_step < 0:
                 n = visits[s, a] + 1
                 if n > alpha_table.shape[0]:
-                    istate[TabularSlot.NEEDED] = n
-                    istate[TabularSlot.STATE] = s
-                    istate[TabularSlot.ACTION] = a
-                    istate[TabularSlot.T] = t
-                    fstate[TabularFloat.RETURN] = ret
-                    fstate[TabularFloat.DISCOUNT] = disc
-                    return Request.NEED_ALPHA
+                    istate[TabularSlot.NEEDED.value] = n
+                    istate[TabularSlot.STATE.value] = s
+                    istate[TabularSlot.ACTION.value] = a
+                    istate[TabularSlot.T.value] = t
+                    fstate[TabularFloat.RETURN.value] = ret
+                    fstate[TabularFloat.DISCOUNT.value] = disc
+                    return Request.NEED_ALPHA.value
                 lr = alpha_table[n - 1]
             a2 = _epsilon_greedy(
                 s2, pending[1], pending[2], Q, epsilon, eps_table, decisions, istate
             )
             if a2 < 0:
-                istate[TabularSlot.STATE] = s
-                istate[TabularSlot.ACTION] = a
-                istate[TabularSlot.T] = t
-                fstate[TabularFloat.RETURN] = ret
-                fstate[TabularFloat.DISCOUNT] = disc
-                return Request.NEED_EPSILON
+                istate[TabularSlot.STATE.value] = s
+                istate[TabularSlot.ACTION.value] = a
+                istate[TabularSlot.T.value] = t
+                fstate[TabularFloat.RETURN.value] = ret
+                fstate[TabularFloat.DISCOUNT.value] = disc
+                return Request.NEED_EPSILON.value
             pending[3] = 0
             if record:
-                states_out[istate[TabularSlot.RECORDED]] = s
-                actions_out[istate[TabularSlot.RECORDED]] = a
-                istate[TabularSlot.RECORDED] += 1
+                states_out[istate[TabularSlot.RECORDED.value]] = s
+                actions_out[istate[TabularSlot.RECORDED.value]] = a
+                istate[TabularSlot.RECORDED.value] += 1
             r = R[s, a]
             if extra.shape[0] > 0:
                 r = r + extra[k]
@@ -272,11 +275,11 @@ def tabular_episodes(
                 best = _first_max(Q[s])
                 if best != greedy_actions[s]:
                     greedy_actions[s] = best
-                    c = istate[TabularSlot.CHANGES]
-                    changes[c, 0] = istate[TabularSlot.RECORDED] - 1
+                    c = istate[TabularSlot.CHANGES.value]
+                    changes[c, 0] = istate[TabularSlot.RECORDED.value] - 1
                     changes[c, 1] = s
                     changes[c, 2] = best
-                    istate[TabularSlot.CHANGES] = c + 1
+                    istate[TabularSlot.CHANGES.value] = c + 1
             s = s2
             a = a2
             t += 1
@@ -285,11 +288,11 @@ def tabular_episodes(
         truncated[ep] = not terminal[s]
         if record:
             history[ep] = Q
-        istate[TabularSlot.IN_EPISODE] = 0
-        istate[TabularSlot.EPISODE] = ep + 1
+        istate[TabularSlot.IN_EPISODE.value] = 0
+        istate[TabularSlot.EPISODE.value] = ep + 1
         if unlimited and truncated[ep]:
             break
-    return Request.DONE
+    return Request.DONE.value
 
 
 # -- SMDP and intra-option Q-learning (solvers.options) ---------------------------------------
@@ -353,11 +356,11 @@ def intra_target(reward, gamma, beta_next, same_next, best_next):
 @numba.njit(cache=True)
 def _uniform(rng, buffer, istate):
     """The next uniform of the stream (a new block of ``BLOCK`` when the last is used up)."""
-    if istate[OptionSlot.DRAWN] == buffer.shape[0]:
+    if istate[OptionSlot.DRAWN.value] == buffer.shape[0]:
         buffer[:] = rng.random(buffer.shape[0])
-        istate[OptionSlot.DRAWN] = 0
-    u = buffer[istate[OptionSlot.DRAWN]]
-    istate[OptionSlot.DRAWN] += 1
+        istate[OptionSlot.DRAWN.value] = 0
+    u = buffer[istate[OptionSlot.DRAWN.value]]
+    istate[OptionSlot.DRAWN.value] += 1
     return u
 
 
@@ -471,64 +474,64 @@ def option_episodes(
     episodes = steps.shape[0]
     table = constant_step < 0
     candidates = np.empty(n, dtype=np.int64)
-    while istate[OptionSlot.EPISODE] < episodes:
-        ep = istate[OptionSlot.EPISODE]
-        if istate[OptionSlot.PHASE] == Phase.AT_EPISODE_START:
-            if start_mode == Start.FIXED:
+    while istate[OptionSlot.EPISODE.value] < episodes:
+        ep = istate[OptionSlot.EPISODE.value]
+        if istate[OptionSlot.PHASE.value] == Phase.AT_EPISODE_START.value:
+            if start_mode == Start.FIXED.value:
                 s = start_state
-            elif start_mode == Start.UNIFORM:
+            elif start_mode == Start.UNIFORM.value:
                 s = min(int(_uniform(rng, buffer, istate) * S), S - 1)
             else:
                 x = _uniform(rng, buffer, istate) * start_total
                 s = min(int(np.searchsorted(start_cum, x, side="right")), S - 1)
-            istate[OptionSlot.STATE] = s
-            istate[OptionSlot.T] = 0
-            istate[OptionSlot.MADE] = 0
-            fstate[OptionFloat.RETURN] = 0.0
-            fstate[OptionFloat.DISCOUNT] = 1.0
-            istate[OptionSlot.PHASE] = Phase.AT_DECISION
-        s = istate[OptionSlot.STATE]
-        t = istate[OptionSlot.T]
-        ret = fstate[OptionFloat.RETURN]
-        disc = fstate[OptionFloat.DISCOUNT]
+            istate[OptionSlot.STATE.value] = s
+            istate[OptionSlot.T.value] = 0
+            istate[OptionSlot.MADE.value] = 0
+            fstate[OptionFloat.RETURN.value] = 0.0
+            fstate[OptionFloat.DISCOUNT.value] = 1.0
+            istate[OptionSlot.PHASE.value] = Phase.AT_DECISION.value
+        s = istate[OptionSlot.STATE.value]
+        t = istate[OptionSlot.T.value]
+        ret = fstate[OptionFloat.RETURN.value]
+        disc = fstate[OptionFloat.DISCOUNT.value]
         while True:
-            if istate[OptionSlot.PHASE] == Phase.AT_DECISION:
+            if istate[OptionSlot.PHASE.value] == Phase.AT_DECISION.value:
                 if terminal[s] or t >= limit:
                     break
                 if table and not intra and _largest_count(visits, s) + 1 > alpha_table.shape[0]:
-                    istate[OptionSlot.NEEDED] = _largest_count(visits, s) + 1
-                    istate[OptionSlot.STATE] = s
-                    istate[OptionSlot.T] = t
-                    fstate[OptionFloat.RETURN] = ret
-                    fstate[OptionFloat.DISCOUNT] = disc
-                    return Request.NEED_ALPHA
+                    istate[OptionSlot.NEEDED.value] = _largest_count(visits, s) + 1
+                    istate[OptionSlot.STATE.value] = s
+                    istate[OptionSlot.T.value] = t
+                    fstate[OptionFloat.RETURN.value] = ret
+                    fstate[OptionFloat.DISCOUNT.value] = disc
+                    return Request.NEED_ALPHA.value
                 if random_actions:
                     o = -1
                 else:
                     o = _option_choice(
                         rng, buffer, istate, Q, s, start_ptr, start_idx, epsilon, candidates
                     )
-                istate[OptionSlot.MADE] += 1
-                istate[OptionSlot.OPTION] = o
-                istate[OptionSlot.FIRST_STATE] = s
-                fstate[OptionFloat.CUMULATIVE] = 0.0
-                fstate[OptionFloat.POWER] = 1.0
-                istate[OptionSlot.PHASE] = Phase.IN_OPTION
-            o = istate[OptionSlot.OPTION]
-            s0 = istate[OptionSlot.FIRST_STATE]
-            cumulative_reward = fstate[OptionFloat.CUMULATIVE]
-            power = fstate[OptionFloat.POWER]
+                istate[OptionSlot.MADE.value] += 1
+                istate[OptionSlot.OPTION.value] = o
+                istate[OptionSlot.FIRST_STATE.value] = s
+                fstate[OptionFloat.CUMULATIVE.value] = 0.0
+                fstate[OptionFloat.POWER.value] = 1.0
+                istate[OptionSlot.PHASE.value] = Phase.IN_OPTION.value
+            o = istate[OptionSlot.OPTION.value]
+            s0 = istate[OptionSlot.FIRST_STATE.value]
+            cumulative_reward = fstate[OptionFloat.CUMULATIVE.value]
+            power = fstate[OptionFloat.POWER.value]
             stopped = False
             while True:
                 if table and intra and _largest_count(visits, s) + 1 > alpha_table.shape[0]:
-                    istate[OptionSlot.NEEDED] = _largest_count(visits, s) + 1
-                    istate[OptionSlot.STATE] = s
-                    istate[OptionSlot.T] = t
-                    fstate[OptionFloat.RETURN] = ret
-                    fstate[OptionFloat.DISCOUNT] = disc
-                    fstate[OptionFloat.CUMULATIVE] = cumulative_reward
-                    fstate[OptionFloat.POWER] = power
-                    return Request.NEED_ALPHA
+                    istate[OptionSlot.NEEDED.value] = _largest_count(visits, s) + 1
+                    istate[OptionSlot.STATE.value] = s
+                    istate[OptionSlot.T.value] = t
+                    fstate[OptionFloat.RETURN.value] = ret
+                    fstate[OptionFloat.DISCOUNT.value] = disc
+                    fstate[OptionFloat.CUMULATIVE.value] = cumulative_reward
+                    fstate[OptionFloat.POWER.value] = power
+                    return Request.NEED_ALPHA.value
                 u_act = _uniform(rng, buffer, istate)
                 u_move = _uniform(rng, buffer, istate)
                 u_stop = _uniform(rng, buffer, istate)
@@ -573,20 +576,20 @@ def option_episodes(
                 visits[s0, o] += 1
                 lr = constant_step if not table else alpha_table[visits[s0, o] - 1]
                 Q[s0, o] += lr * (value - Q[s0, o])
-            istate[OptionSlot.PHASE] = Phase.AT_DECISION
+            istate[OptionSlot.PHASE.value] = Phase.AT_DECISION.value
         steps[ep] = t
-        decisions[ep] = istate[OptionSlot.MADE]
+        decisions[ep] = istate[OptionSlot.MADE.value]
         returns[ep] = ret
         truncated[ep] = not terminal[s]
         for j in range(keep.shape[0]):
             if keep[j] == ep + 1:
-                snapshots[istate[OptionSlot.SNAPSHOTS]] = Q
-                istate[OptionSlot.SNAPSHOTS] += 1
-        istate[OptionSlot.PHASE] = Phase.AT_EPISODE_START
-        istate[OptionSlot.EPISODE] = ep + 1
+                snapshots[istate[OptionSlot.SNAPSHOTS.value]] = Q
+                istate[OptionSlot.SNAPSHOTS.value] += 1
+        istate[OptionSlot.PHASE.value] = Phase.AT_EPISODE_START.value
+        istate[OptionSlot.EPISODE.value] = ep + 1
         if unlimited and truncated[ep]:
             break
-    return Request.DONE
+    return Request.DONE.value
 
 
 # -- trajectories and TD(lambda) (solvers.linear_td) ------------------------------------------
@@ -739,9 +742,9 @@ def r_max_steps(
         optimal[i] = good[s]
         event = False
         if known[row]:
-            modes[i] = Mode.EXPLOIT
+            modes[i] = Mode.EXPLOIT.value
         else:
-            modes[i] = Mode.EXPLORE
+            modes[i] = Mode.EXPLORE.value
             counts[row, nxt] += 1
             seen[row] += 1
             if seen[row] == m:
@@ -798,26 +801,26 @@ def e3_steps(
     A = seen.shape[1]
     for i in range(first, uniforms.shape[0]):
         if not known[s]:
-            mode = Mode.WANDER
+            mode = Mode.WANDER.value
             a = _least_tried_action(seen[s])
             to_go = 0
         elif to_go > 0 or explores[s]:
             if to_go == 0:
                 to_go = horizon
-            mode = Mode.EXPLORE
+            mode = Mode.EXPLORE.value
             a = explore_actions[to_go - 1, s]
             to_go -= 1
         else:
-            mode = Mode.EXPLOIT
+            mode = Mode.EXPLOIT.value
             a = exploit_actions[s]
         row = s * A + a
         nxt = indices[_entry(cum, row_start, indptr, row, uniforms[i])]
         states[i] = s
         actions[i] = a
         modes[i] = mode
-        optimal[i] = mode == Mode.EXPLOIT and exploit_values[s] >= targets[s]
+        optimal[i] = mode == Mode.EXPLOIT.value and exploit_values[s] >= targets[s]
         event = False
-        if mode == Mode.WANDER:
+        if mode == Mode.WANDER.value:
             counts[row, nxt] += 1
             seen[s, a] += 1
             if seen[s].min() == m:
