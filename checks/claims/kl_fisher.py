@@ -221,10 +221,14 @@ def bernoulli_margin(instance):
     :math:`u|\log|`, and a relative error :math:`\delta` of ``p`` and ``q`` moves the KL by
     :math:`\delta(p|\partial_p\mathrm{KL}| + q|\partial_q\mathrm{KL}|)`:
     :math:`\tau = 10u(1 + \sum|\log|) + \delta_{map}(p|\partial_p| + q|\partial_q|)`, twice
-    that for a difference of two computations. Fisher values: relative :math:`20u(1 +
-    |\mathrm{logit}\,p|)` (the square of a derivative of the log-density, plus the maps).
-    Margin: the worst :math:`1 - \text{difference}/\text{tolerance}` (-1 for a KL at a vertex
-    that is not finite).
+    that for a difference of two computations. At a vertex the KL is :math:`-\log(1-q)` (or
+    :math:`-\log q`) of the mapped :math:`q` alone: :math:`2(10u(1 + |\log|) +
+    \delta_q\,q/(1-q))` (or :math:`\delta_q`), :math:`\delta_q` the map bound at :math:`q` (the
+    pair's :math:`\tau`, whose map term vanishes as :math:`q \to p`, failed there on numpy
+    1.24: 1.13 times it at :math:`p = 0.98926`, :math:`q = 0.98938`). Fisher values: relative
+    :math:`20u(1 + |\mathrm{logit}\,p|)` (the square of a derivative of the log-density, plus
+    the maps). Margin: the worst :math:`1 - \text{difference}/\text{tolerance}` (-1 for a KL at
+    a vertex that is not finite).
     """
     p, q = instance["p"], instance["q"]
     logit = abs(np.log(p) - np.log1p(-p))
@@ -255,11 +259,19 @@ def bernoulli_margin(instance):
         ratios[f"fisher_{name}"] = abs(fisher - G) / (G * tol_fisher)
         family_G = family.fisher(np.array([t1]))[0, 0]
         ratios[f"fisher_family_{name}"] = abs(family_G - G) / (G * tol_fisher)
-    for name, vertex, kl_vertex in (
-        ("mean", 0.0, -np.log1p(-q)),
-        ("mean", 1.0, -np.log(q)),
-        ("sin2", 0.0, -np.log1p(-q)),
-        ("sin2", np.pi / 2, -np.log(q)),
+    # at a vertex the KL is -log(1 - q) or -log q of the mapped q alone: q's own map error
+    # (relative to q, so relative to 1 - q times q / (1 - q)) through the log, and the log's
+    # round-off; the pair's tol_kl, whose map term vanishes as q -> p, does not bound it
+    map_rel_q = 10 * U * (1 + abs(np.log(q) - np.log1p(-q)) + 1 / min(q, 1 - q))
+    tol_vertex = {
+        0: 2 * (10 * U * (1 + abs(np.log1p(-q))) + map_rel_q * q / (1 - q)),
+        1: 2 * (10 * U * (1 + abs(np.log(q))) + map_rel_q),
+    }
+    for name, vertex, kl_vertex, side in (
+        ("mean", 0.0, -np.log1p(-q), 0),
+        ("mean", 1.0, -np.log(q), 1),
+        ("sin2", 0.0, -np.log1p(-q), 0),
+        ("sin2", np.pi / 2, -np.log(q), 1),
     ):
         # a deterministic p_t: one term of the KL is 0 log 0 = 0 and must be skipped
         family = Bernoulli(name)
@@ -268,7 +280,7 @@ def bernoulli_margin(instance):
         # a NaN or infinite KL where a finite one is due is a wrong answer of unmeasurable
         # size: ratio 2, margin -1 (a non-finite margin would make the trial an error)
         ratios[f"kl_vertex_{name}_{vertex:g}"] = (
-            abs(kl - kl_vertex) / tol_kl if np.isfinite(kl) else 2.0
+            abs(kl - kl_vertex) / tol_vertex[side] if np.isfinite(kl) else 2.0
         )
     worst = max(ratios, key=ratios.get)
     return Outcome(
