@@ -254,6 +254,7 @@ def parse_pomdp(text, *, source="<text>", atol=1e-6):
     r = np.zeros((A, S, S, Z))
     # the line of the last entry that wrote each row of T and O, for the row-sum errors
     written = {"T": np.zeros((A, S), dtype=np.int64), "O": np.zeros((A, S), dtype=np.int64)}
+    probabilities = {"T": (T, state, "transition"), "O": (O, observation, "observation")}
     while tokens.peek() is not None:
         line = tokens.line()
         kind = tokens.take()
@@ -261,33 +262,10 @@ def parse_pomdp(text, *, source="<text>", atol=1e-6):
             raise tokens.error(f"expected an entry (T:, O: or R:), got {kind!r}", line)
         tokens.expect(":")
         a = action(tokens)
-        if kind in written:
-            rows_of = _rows_named(tokens, state)
-            written[kind][np.ix_(a, rows_of)] = line
-        if kind == "T":
-            if tokens.peek() != ":":
-                T[a] = _probability_rows(tokens, S, S, "transition matrix", True)
-                continue
-            tokens.expect(":")
-            s = state(tokens)
-            if tokens.peek() != ":":
-                T[np.ix_(a, s)] = _probability_rows(tokens, 1, S, "transition row", False)[0]
-                continue
-            tokens.expect(":")
-            s2 = state(tokens)
-            T[np.ix_(a, s, s2)] = tokens.number("a transition probability")
-        elif kind == "O":
-            if tokens.peek() != ":":
-                O[a] = _probability_rows(tokens, S, Z, "observation matrix", True)
-                continue
-            tokens.expect(":")
-            s2 = state(tokens)
-            if tokens.peek() != ":":
-                O[np.ix_(a, s2)] = _probability_rows(tokens, 1, Z, "observation row", False)[0]
-                continue
-            tokens.expect(":")
-            o = observation(tokens)
-            O[np.ix_(a, s2, o)] = tokens.number("an observation probability")
+        if kind in probabilities:
+            matrix, column, what = probabilities[kind]
+            rows = _probability_entry(tokens, matrix, a, state, column, what)
+            written[kind][np.ix_(a, rows)] = line
         else:
             tokens.expect(":")
             s = state(tokens)
@@ -325,16 +303,24 @@ def parse_pomdp(text, *, source="<text>", atol=1e-6):
     )
 
 
-def _rows_named(tokens, state):
-    """The rows (start states of ``T``, end states of ``O``) the entry at the cursor writes,
-    read ahead without moving it: every state for a whole matrix."""
+def _probability_entry(tokens, M, a, state, column, what):
+    """The rest of a ``T:`` or ``O:`` entry after its action, written into ``M[a]`` (rows:
+    states; columns: ``column``'s kind): a whole matrix, one row, or one number. Returns the
+    rows it wrote."""
+    rows, width = M.shape[1], M.shape[2]
     if tokens.peek() != ":":
-        return np.arange(state.count)
-    saved = tokens.i
-    tokens.take()
-    rows = state(tokens)
-    tokens.i = saved
-    return rows
+        M[a] = _probability_rows(tokens, rows, width, f"{what} matrix", True)
+        return np.arange(rows)
+    tokens.expect(":")
+    s = state(tokens)
+    if tokens.peek() != ":":
+        M[np.ix_(a, s)] = _probability_rows(tokens, 1, width, f"{what} row", False)[0]
+        return s
+    tokens.expect(":")
+    article = "an" if what[0] in "aeiou" else "a"
+    to = column(tokens)  # read before the number (an assignment evaluates its value first)
+    M[np.ix_(a, s, to)] = tokens.number(f"{article} {what} probability")
+    return s
 
 
 def _check_rows(tokens, M, letter, what, atol, written):
