@@ -297,12 +297,9 @@ class _TransitionSampler:
     dominated the loop (the arithmetic is the same IEEE double arithmetic in the same order)."""
 
     def __init__(self, mdp):
-        P = mdp.P
-        cum = np.cumsum(P.data)
-        before = np.concatenate([[0.0], cum])[P.indptr[:-1]]
-        self._arrays = (cum, before, P.indptr, P.indices)
+        cum, before, indptr, indices = self._arrays = _sampler_arrays(mdp)
         self.row_start = before.tolist()
-        self.cum, self.indptr, self.indices = cum.tolist(), P.indptr.tolist(), P.indices.tolist()
+        self.cum, self.indptr, self.indices = cum.tolist(), indptr.tolist(), indices.tolist()
 
     def successors(self, rows, uniforms):
         """One successor per entry of ``rows`` (state-action rows ``s * A + a``), each selected
@@ -321,9 +318,9 @@ class _TransitionSampler:
 
 
 def _sampler_arrays(mdp):
-    """The transition table as the compiled sampler reads it: cumulative probabilities, each
-    row's starting sum, row pointers and successors (as :class:`_TransitionSampler`
-    holds them)."""
+    """The transition table as the samplers read it (:class:`_TransitionSampler` and the
+    compiled loops): cumulative probabilities, each row's starting sum, row pointers and
+    successors."""
     P = mdp.P
     cum = np.cumsum(P.data)
     row_start = np.concatenate([[0.0], cum])[P.indptr[:-1]]
@@ -501,7 +498,7 @@ def _run_in_python(mdp, method, setup, rng, record):
     returns = np.zeros(episodes)
     truncated = np.zeros(episodes, dtype=bool)
     actions, states, history, changes = [], [], [], []
-    greedy_actions = [max(action_range, key=row.__getitem__) for row in Qs]
+    greedy_actions = [_first_maximum(row) for row in Qs]
     q_learning = method == "q"
 
     def draw_start():
