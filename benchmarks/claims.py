@@ -133,6 +133,16 @@ def _by_family(doc, families):
     return by_family
 
 
+def _totals(doc):
+    """A run's trials, trial seconds and whether every claim behaved as expected."""
+    claims = doc["claims"]
+    return (
+        sum(c["trials"] for c in claims),
+        sum(c["seconds"] for c in claims),
+        all(c["verdict"] == "as-expected" for c in claims),
+    )
+
+
 def _ratio(before, after):
     return f"{before / after:.1f}x" if after > 0 else "-"
 
@@ -149,17 +159,14 @@ def report(results, families, baselines=None):
     for budget, (wall, peak, doc) in results.items():
         rows = [("baseline", baselines[budget])] if budget in baselines else []
         for code, (w, p, d) in rows + [("current", (wall, peak, doc))]:
-            trials = sum(c["trials"] for c in d["claims"])
-            seconds = sum(c["seconds"] for c in d["claims"])
-            ok = all(c["verdict"] == "as-expected" for c in d["claims"])
+            trials, seconds, ok = _totals(d)
             lines.append(
                 f"| {budget} | {code} | {trials} | {w:.1f} | {p / 2**20:.0f} | {seconds:.1f} | "
                 f"{'as expected' if ok else 'UNEXPECTED'} |"
             )
         if budget in baselines:
             before_wall, _, before_doc = baselines[budget]
-            before_seconds = sum(c["seconds"] for c in before_doc["claims"])
-            seconds = sum(c["seconds"] for c in doc["claims"])
+            before_seconds, seconds = _totals(before_doc)[1], _totals(doc)[1]
             lines.append(
                 f"| {budget} | ratio | | {_ratio(before_wall, wall)} | | "
                 f"{_ratio(before_seconds, seconds)} | |"
@@ -211,8 +218,7 @@ def latex_table(results, baselines=None, command=""):
     for budget, (wall, peak, doc) in results.items():
         runs = [("baseline", baselines[budget])] if budget in baselines else []
         for code, (w, p, d) in runs + [("current", (wall, peak, doc))]:
-            trials = sum(c["trials"] for c in d["claims"])
-            seconds = sum(c["seconds"] for c in d["claims"])
+            trials, seconds, _ = _totals(d)
             rows.append(
                 f"{budget} & {code} & {trials} & {w:.1f} & {p / 2**20:.0f} & {seconds:.1f} \\\\"
             )

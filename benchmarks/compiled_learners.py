@@ -27,14 +27,7 @@ import time
 
 import numpy as np
 
-
-def _best(repeats, run):
-    times, out = [], None
-    for _ in range(repeats):
-        began = time.perf_counter()
-        out = run()
-        times.append(time.perf_counter() - began)
-    return min(times), out
+from benchmarks.common import best_of
 
 
 def _tabular(args):
@@ -58,9 +51,9 @@ def _tabular(args):
         return out
 
     runs(learning._run_compiled, 1)  # compile (or load the cache)
-    compiled_s, compiled = _best(args.repeats, lambda: runs(learning._run_compiled, args.runs))
+    compiled_s, compiled = best_of(args.repeats, lambda: runs(learning._run_compiled, args.runs))
     python_runs = max(1, args.runs // 10)
-    python_s, python = _best(1, lambda: runs(learning._run_in_python, python_runs))
+    python_s, python = best_of(1, lambda: runs(learning._run_in_python, python_runs))
     assert all(np.array_equal(a, b) for a, b in zip(compiled, python, strict=False))
     python_s *= args.runs / python_runs
     total = args.runs * args.steps
@@ -104,10 +97,10 @@ def _td(args, n_runs):
     policy = np.zeros(20, dtype=int)
     data = sample_trajectories(mdp, policy, n, np.random.default_rng(3), runs=n_runs)
     td_lambda(data[:1], Phi, 0.9, lam=0.7, alpha=0.01)  # compile
-    compiled_s, compiled = _best(
+    compiled_s, compiled = best_of(
         args.repeats, lambda: td_lambda(data, Phi, 0.9, lam=0.7, alpha=0.01).theta
     )
-    numpy_s, baseline = _best(1, lambda: _td_numpy(data, Phi, 0.9, 0.7, 0.01))
+    numpy_s, baseline = best_of(1, lambda: _td_numpy(data, Phi, 0.9, 0.7, 0.01))
     scale = float(np.abs(baseline).max())
     assert np.abs(compiled - baseline).max() <= 1e-9 * max(1.0, scale)
     return {
@@ -146,10 +139,10 @@ def _smdp(args):
         return loop(world, cfg, "smdp", "options", rng)
 
     learn(option_learners._learn_compiled, 0)
-    compiled_s, compiled = _best(
+    compiled_s, compiled = best_of(
         args.repeats, lambda: [learn(option_learners._learn_compiled, s) for s in range(10)]
     )
-    python_s, python = _best(
+    python_s, python = best_of(
         1, lambda: [learn(option_learners._learn_in_python, s) for s in range(10)]
     )
     assert all(np.array_equal(a[0], b[0]) for a, b in zip(compiled, python, strict=True))

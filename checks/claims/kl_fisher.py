@@ -231,8 +231,12 @@ def bernoulli_margin(instance):
     a vertex that is not finite).
     """
     p, q = instance["p"], instance["q"]
-    logit = abs(np.log(p) - np.log1p(-p))
-    map_rel = 10 * U * (1 + logit + 1 / min(p, 1 - p))
+
+    def map_bound(x):
+        # the relative error with which a parameterization's map recovers the mean x
+        return 10 * U * (1 + abs(np.log(x) - np.log1p(-x)) + 1 / min(x, 1 - x))
+
+    map_rel = map_bound(p)
     logs = abs(np.log(p)) + abs(np.log1p(-p)) + abs(np.log(q)) + abs(np.log1p(-q))
     d_p = abs(np.log(p / q) - np.log((1 - p) / (1 - q)))
     d_q = abs(-p / q + (1 - p) / (1 - q))
@@ -262,7 +266,7 @@ def bernoulli_margin(instance):
     # at a vertex the KL is -log(1 - q) or -log q of the mapped q alone: q's own map error
     # (relative to q, so relative to 1 - q times q / (1 - q)) through the log, and the log's
     # round-off; the pair's tol_kl, whose map term vanishes as q -> p, does not bound it
-    map_rel_q = 10 * U * (1 + abs(np.log(q) - np.log1p(-q)) + 1 / min(q, 1 - q))
+    map_rel_q = map_bound(q)
     tol_vertex = {
         0: 2 * (10 * U * (1 + abs(np.log1p(-q))) + map_rel_q * q / (1 - q)),
         1: 2 * (10 * U * (1 + abs(np.log(q))) + map_rel_q),
