@@ -35,19 +35,14 @@ def _tabular(args):
     from theory.examples import random_mdp
 
     mdp = random_mdp(np.random.default_rng(0), args.states, 4, n_successors=5, gamma=0.95)
-    bound = learning._SIGNATURE.bind(
-        mdp, episodes=args.steps // 100, max_steps=100, rng=None, alpha=0.1, epsilon=0.1
-    )
-    bound.apply_defaults()
-    options = dict(bound.arguments)
-    options.pop("mdp"), options.pop("throw")
+    options = dict(episodes=args.steps // 100, max_steps=100, alpha=0.1, epsilon=0.1)
 
     def runs(loop, n_runs):
         out = []
         for seed in range(n_runs):
             rng = np.random.default_rng(seed)
-            setup = learning._settings(mdp, **{**options, "rng": rng})
-            out.append(loop(mdp, "q", setup, rng, False).Q)
+            setup, record = learning._setup(mdp, rng, **options)
+            out.append(loop(mdp, "q", setup, rng, record).Q)
         return out
 
     runs(learning._run_compiled, 1)  # compile (or load the cache)

@@ -600,6 +600,16 @@ def _signature(
 _SIGNATURE = inspect.signature(_signature)
 
 
+def _setup(mdp, rng, **options):
+    """The options of ``q_learning(mdp, rng=rng, **options)`` validated and derived, for
+    calling a loop (``_run_compiled``, ``_run_in_python``) directly: ``(setup, record)``."""
+    bound = _SIGNATURE.bind(mdp, rng=rng, **options)
+    bound.apply_defaults()
+    arguments = dict(bound.arguments)
+    arguments.pop("mdp"), arguments.pop("throw")
+    return _settings(mdp, **arguments), arguments["record"]
+
+
 def _learner(method, name, doc):
     """A learner with the signature of :func:`_signature` and the given docstring."""
 

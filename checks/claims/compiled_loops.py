@@ -102,16 +102,12 @@ def _tabular_pair(instance):
     import solvers.learning as learning
 
     mdp = instance["mdp"]
-    bound = learning._SIGNATURE.bind(mdp, rng=None, **_tabular_options(instance))
-    bound.apply_defaults()
-    options = dict(bound.arguments)
-    options.pop("mdp"), options.pop("throw")
     fields = ("Q", "steps", "returns", "actions", "states", "Q_history", "truncated")
     out = []
     for loop in (learning._run_compiled, learning._run_in_python):
         rng = np.random.default_rng(instance["seed"])
-        setup = learning._settings(mdp, **{**options, "rng": rng})
-        trace = loop(mdp, instance["method"], setup, rng, True)
+        setup, record = learning._setup(mdp, rng, **_tabular_options(instance))
+        trace = loop(mdp, instance["method"], setup, rng, record)
         out.append(
             (
                 [getattr(trace, f) for f in fields] + [trace.greedy_changes],

@@ -15,15 +15,11 @@ def _mdp(seed=0, n_states=12, n_actions=3):
 
 def _both(method, mdp, seed, **options):
     """The compiled and the Python loop on the same options and seed: (traces, generators)."""
-    bound = learning._SIGNATURE.bind(mdp, rng=None, **options)
-    bound.apply_defaults()
-    options = dict(bound.arguments)
-    options.pop("mdp"), options.pop("throw")
     out = []
     for run in (learning._run_compiled, learning._run_in_python):
-        options["rng"] = rng = np.random.default_rng(seed)
-        setup = learning._settings(mdp, **options)
-        out.append((run(mdp, method, setup, rng, options["record"]), rng))
+        rng = np.random.default_rng(seed)
+        setup, record = learning._setup(mdp, rng, **options)
+        out.append((run(mdp, method, setup, rng, record), rng))
     return out
 
 

@@ -20,13 +20,6 @@ def test_a_constant_schedule_is_the_constant(learner):
     np.testing.assert_array_equal(runs[0].Q, runs[1].Q)
 
 
-_DEFAULTS = {
-    name: parameter.default
-    for name, parameter in learning._SIGNATURE.parameters.items()
-    if name not in ("mdp", "throw") and parameter.default is not parameter.empty
-}
-
-
 def test_a_decaying_schedule_counts_decisions_per_state():
     mdp = random_mdp(np.random.default_rng(2), 4, 2, gamma=0.9)
     seen = []
@@ -38,10 +31,8 @@ def test_a_decaying_schedule_counts_decisions_per_state():
     # the Python loop consults the schedule at each decision (the compiled loop tabulates it
     # and is the Python loop bit for bit: test_compiled_learners.py)
     rng = np.random.default_rng(3)
-    setup = learning._settings(
-        mdp, **{**_DEFAULTS, "rng": rng, "episodes": 3, "epsilon": schedule, "max_steps": 10}
-    )
-    trace = learning._run_in_python(mdp, "sarsa", setup, rng, False)
+    setup, record = learning._setup(mdp, rng, episodes=3, epsilon=schedule, max_steps=10)
+    trace = learning._run_in_python(mdp, "sarsa", setup, rng, record)
     # one decision per step plus the first of each episode, counted per state from 1
     assert len(seen) == trace.steps.sum() + 3
     assert min(seen) == 1 and max(seen) <= len(seen)
